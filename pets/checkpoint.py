@@ -65,8 +65,9 @@ class LoopState(NamedTuple):
       ep_returns: [(step, return)] of the finished training episodes.
       model: MBPO's ``pets.mbpo.ModelState`` (model, model buffer, its key and generator),
         or None for model-free agents.
-      pets_rng: PETS-POMP's own numpy Generator (the ε coin and the chains' minibatches,
-        kept apart so that POMP's streams are PETS-POMP's), or None.
+      pets_rng: PETS-POMP's and eps-sac's own numpy Generator (the ε coin; the chains'
+        minibatches, the uniform actions), kept apart so that the base agent's streams are
+        untouched, or None.
     """
 
     step: int

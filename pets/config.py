@@ -15,21 +15,28 @@ from typing import Optional
 
 from lmclsvi import validation as v
 from .dynamics import DynamicsConfig
-from .envs import ENVS
+from .envs import ENVS, sparse_threshold
 from .langevin import LangevinConfig
 from .mbpo import MBPOConfig
 from .pomp import POMPConfig
 from .presets import PRESETS, paper_preset
 from .sac import SACConfig
+from .termination import termination_fn
 from .thompson import ThompsonConfig
 
-__all__ = ["AGENTS", "PETS_AGENTS", "MBPO_AGENTS", "POMP_AGENTS", "SUB_CONFIGS", "TrainConfig", "make_config", "config_from_json",
-           "run_id_of", "checkpoint_path", "jsonable"]
+__all__ = ["AGENTS", "PETS_AGENTS", "MBPO_AGENTS", "POMP_AGENTS", "EPSILON_AGENTS", "SUB_CONFIGS",
+           "TrainConfig", "make_config", "config_from_json", "run_id_of", "checkpoint_path",
+           "jsonable"]
 
-AGENTS = ("sac", "pets-sac", "mbpo", "pets-mbpo", "pomp", "pets-pomp")
+AGENTS = ("sac", "pets-sac", "mbpo", "pets-mbpo", "pomp", "pets-pomp", "eps-sac")
 PETS_AGENTS = ("pets-sac", "pets-mbpo", "pets-pomp")  # with Langevin chains, Thompson actions
 MBPO_AGENTS = ("mbpo", "pets-mbpo", "pomp", "pets-pomp")  # a dynamics model, model rollouts
 POMP_AGENTS = ("pomp", "pets-pomp")  # D3P actions, the policy loss through the model
+# SAC with a uniformly random action at PETS's ε schedule: the control that separates
+# Thompson actions from any extra randomness.
+EPSILON_AGENTS = ("eps-sac",)
+# The ThompsonConfig fields an ε-uniform agent reads (its run id holds only these).
+EPSILON_FIELDS = ("epsilon", "epsilon_decay_until")
 SUB_CONFIGS = (("sac", SACConfig), ("langevin", LangevinConfig), ("thompson", ThompsonConfig),
                ("mbpo", MBPOConfig), ("dynamics", DynamicsConfig), ("pomp", POMPConfig))
 
@@ -40,8 +47,11 @@ class TrainConfig:
     """One training run.
 
     Attributes:
-      agent: "sac", "pets-sac", "mbpo", "pets-mbpo", "pomp" or "pets-pomp".
+      agent: "sac", "pets-sac", "mbpo", "pets-mbpo", "pomp", "pets-pomp" or "eps-sac" (SAC
+        with a uniform random action with probability ε_t of ``thompson``).
       env: an environment of ``pets.envs.ENVS`` (e.g. Hopper-v5).
+      sparse_threshold: the sparse reward's threshold of a sparse-reward env
+        (``pets.envs``; None: the env's default).
       steps: environment steps to train for (integer > learning_starts).
       seed: root seed of the run's SeedSequence (integer >= 0).
       learning_starts: uniformly random steps before the first update (integer >= 1).
@@ -58,7 +68,7 @@ class TrainConfig:
       preset: None or "paper" (recorded; ``make_config`` applies it).
       sac: SACConfig.
       langevin: LangevinConfig (pets-sac, pets-mbpo and pets-pomp only).
-      thompson: ThompsonConfig (pets-sac, pets-mbpo and pets-pomp only).
+      thompson: ThompsonConfig (pets-sac, pets-mbpo and pets-pomp; eps-sac reads its ε).
       mbpo: MBPOConfig (mbpo, pets-mbpo, pomp and pets-pomp only).
       dynamics: DynamicsConfig (mbpo, pets-mbpo, pomp and pets-pomp only).
       pomp: POMPConfig (pomp and pets-pomp only).
@@ -85,11 +95,21 @@ class TrainConfig:
     mbpo: MBPOConfig = MBPOConfig()
     dynamics: DynamicsConfig = DynamicsConfig()
     pomp: POMPConfig = POMPConfig()
+    sparse_threshold: Optional[float] = None
 
     def __post_init__(self):
         c = "TrainConfig"
         v.choice(c, "agent", self.agent, AGENTS)
         v.choice(c, "env", self.env, tuple(ENVS))
+        sparse_threshold(self.env, self.sparse_threshold)
+        if self.agent in MBPO_AGENTS:  # model rollouts must stop where the env would
+            try:
+                termination_fn(self.env)
+            except ValueError:
+                raise v.ConfigError(f"{c}.agent {self.agent} rolls out a model and needs the "
+                                    f"env's termination rule, which {self.env} lacks "
+                                    f"(pets.termination); model-free agents: sac, pets-sac, "
+                                    f"eps-sac") from None
         v.integer(c, "steps", self.steps, 1)
         v.integer(c, "seed", self.seed, 0)
         v.integer(c, "learning_starts", self.learning_starts, 1)
@@ -134,12 +154,17 @@ def config_from_json(d: dict) -> TrainConfig:
 def run_id_of(config: TrainConfig) -> str:
     """``agent-env-sSEED-HASH``: HASH covers every field that changes the run's numbers."""
     d = {k: val for k, val in jsonable(config).items() if k not in _PLUMBING}
-    if config.agent not in PETS_AGENTS:  # PETS settings do not touch a SAC / MBPO run
+    if config.agent in EPSILON_AGENTS:  # ε-uniform reads ε alone
+        d.pop("langevin")
+        d["thompson"] = {k: d["thompson"][k] for k in EPSILON_FIELDS}
+    elif config.agent not in PETS_AGENTS:  # PETS settings do not touch a SAC / MBPO run
         d.pop("langevin"), d.pop("thompson")
     if config.agent not in MBPO_AGENTS:  # nor model settings a model-free one
         d.pop("mbpo"), d.pop("dynamics")
     if config.agent not in POMP_AGENTS:  # nor planner settings a non-POMP one
         d.pop("pomp")
+    if config.sparse_threshold is None:  # the env's default: ids from before the field stay
+        d.pop("sparse_threshold")
     digest = hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:10]
     return f"{config.agent}-{config.env}-s{config.seed}-{digest}"
 
@@ -168,7 +193,12 @@ def make_config(**fields) -> TrainConfig:
     if fields.get("preset") == "paper":
         if env not in ENVS:
             v.choice("TrainConfig", "env", env, tuple(ENVS))
-        merged.update(paper_preset(agent, env)[0])
+        try:
+            merged.update(paper_preset(agent, env)[0])
+        except ValueError as err:  # the paper has no row for this agent on this env
+            raise v.ConfigError(f"TrainConfig.preset 'paper' has no values for agent {agent} "
+                                f"on {env} ({err}); set the hyperparameters without "
+                                f"--preset") from None
     merged.update(fields)
     top = {k: val for k, val in merged.items() if k in top_names}
     for name, cls in SUB_CONFIGS:

@@ -48,7 +48,7 @@ def rollout_heights(config, sac, critics, actor, sac_state, ens_state, step: int
     (``dynamics``: the ensemble's DynamicsState, POMP agents only)."""
     seq = np.random.SeedSequence(seed)
     env_seq, np_seq, jax_seq = seq.spawn(3)
-    env = Env(config.env, env_seq)
+    env = Env(config.env, env_seq, config.sparse_threshold)
     obs0 = env.reset()
     start = env.get_state()
     rng = np.random.default_rng(np_seq)

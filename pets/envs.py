@@ -1,4 +1,5 @@
-"""Gymnasium MuJoCo v5 environments for the deep side, with exact save / restore.
+"""Gymnasium environments for the deep side (MuJoCo v5 and two exploration tasks), with exact
+save / restore.
 
 Every environment is seen by the agents through one interface, ``Env``:
 
@@ -14,15 +15,42 @@ Every environment is seen by the agents through one interface, ``Env``:
 ``ENVS`` lists the names. The ``*Truncated-v5`` variants are the truncated observations that
 model-based papers (MBPO, POMP) use: Ant without contact forces (27 dims) and Humanoid with
 only positions and velocities (45 dims).
+
+Two tasks where exploration decides the outcome (the ``exploration`` study):
+
+* ``MountainCarContinuous-v0`` (Gymnasium classic control, 999 steps): +100 on reaching the
+  flag at x >= 0.45, minus 0.1 a² per step. An agent that never reaches the flag learns that
+  standing still (return ≈ 0) beats pushing (return < 0), and stops exploring; a return above
+  90 is the task's own "solved" line.
+* ``SparseReacher-v5``: MuJoCo Reacher (50 steps) with the shaped reward replaced by a sparse
+  one, 1 for every step the fingertip is within ``sparse_threshold`` of the target (default
+  0.05; allowed (0, 0.2]), 0 otherwise, and no control cost. The target is drawn in a disk of
+  radius 0.2 around the base each episode, so the agent must learn to reach from the reward of
+  the few steps a random arm spends near it.
 """
 from __future__ import annotations
 
 import copy
-from typing import Any, NamedTuple
+from typing import Any, Callable, NamedTuple, Optional
 
 import numpy as np
 
-__all__ = ["ENVS", "EnvSpec", "Env", "make_env", "env_spec", "seed_int"]
+__all__ = ["ENVS", "EnvSpec", "Sparse", "Env", "make_env", "env_spec", "seed_int",
+           "sparse_threshold"]
+
+
+class Sparse(NamedTuple):
+    """A sparse reward on a distance: 1 while ``distance(info) < threshold``, else 0.
+
+    Attributes:
+      default: the threshold when none is given.
+      high: the largest allowed threshold (the range is (0, high]).
+      distance: ``info -> float``, the distance the threshold applies to.
+    """
+
+    default: float
+    high: float
+    distance: Callable[[dict], float]
 
 
 class EnvSpec(NamedTuple):
@@ -30,11 +58,16 @@ class EnvSpec(NamedTuple):
 
     Attributes:
       gym_id: Gymnasium id passed to ``gymnasium.make``.
-      kwargs: keyword arguments of the v5 constructor.
+      kwargs: keyword arguments of the constructor.
+      physics: "mujoco" (state saved through ``mj_getState``) or "classic" (a classic-control
+        environment whose whole state is the array ``unwrapped.state``).
+      sparse: None, or the ``Sparse`` reward that replaces the environment's own.
     """
 
     gym_id: str
     kwargs: dict
+    physics: str = "mujoco"
+    sparse: Optional[Sparse] = None
 
 
 _HUMANOID_TRUNCATED = dict(include_cinert_in_observation=False,
@@ -54,6 +87,11 @@ ENVS: dict[str, EnvSpec] = {
     # Model-based papers' observation spaces (REFERENCES.md, POMP section).
     "AntTruncated-v5": EnvSpec("Ant-v5", {"include_cfrc_ext_in_observation": False}),
     "HumanoidTruncated-v5": EnvSpec("Humanoid-v5", _HUMANOID_TRUNCATED),
+    # Exploration tasks (module docstring).
+    "MountainCarContinuous-v0": EnvSpec("MountainCarContinuous-v0", {}, physics="classic"),
+    # Reacher's info["reward_dist"] is minus the fingertip-target distance.
+    "SparseReacher-v5": EnvSpec("Reacher-v5", {}, sparse=Sparse(
+        0.05, 0.2, lambda info: -float(info["reward_dist"]))),
 }
 
 
@@ -62,6 +100,26 @@ def env_spec(name: str) -> EnvSpec:
     if name not in ENVS:
         raise ValueError(f"env must be one of {', '.join(ENVS)}, got {name!r}")
     return ENVS[name]
+
+
+def sparse_threshold(name: str, threshold: Optional[float]) -> Optional[float]:
+    """The sparse-reward threshold a run of env ``name`` uses: None for a dense env, the env's
+    default for ``threshold=None``; ConfigError (one line) for a threshold out of range or
+    given to a dense env."""
+    from lmclsvi import validation as v
+
+    spec = env_spec(name)
+    if spec.sparse is None:
+        if threshold is not None:
+            sparse = ", ".join(n for n, s in ENVS.items() if s.sparse is not None)
+            raise v.ConfigError(f"TrainConfig.sparse_threshold applies only to the sparse-reward "
+                                f"envs ({sparse}); {name} has its own reward, got {threshold!r}")
+        return None
+    if threshold is None:
+        return spec.sparse.default
+    v.in_range("TrainConfig", "sparse_threshold", threshold, 0.0, spec.sparse.high,
+               lo_open=True, why="(the distance the reward is given within)")
+    return float(threshold)
 
 
 def seed_int(seq: np.random.SeedSequence) -> int:
@@ -76,13 +134,17 @@ class Env:
       name: a key of ``ENVS``.
       seed: a SeedSequence (or int, wrapped in one); its children seed resets and nothing
         else: the agent draws its own actions.
+      threshold: the sparse reward's threshold (``sparse_threshold``; None: the default).
     """
 
-    def __init__(self, name: str, seed: np.random.SeedSequence | int):
+    def __init__(self, name: str, seed: np.random.SeedSequence | int,
+                 threshold: Optional[float] = None):
         import gymnasium as gym  # deferred: the theory side never needs MuJoCo
 
         spec = env_spec(name)
         self.name = name
+        self._spec = spec
+        self.threshold = sparse_threshold(name, threshold)
         self._env = gym.make(spec.gym_id, **spec.kwargs)
         space = self._env.action_space
         self._low = np.asarray(space.low, dtype=np.float64)
@@ -115,7 +177,9 @@ class Env:
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         # Affine map of the tanh box onto the actuator box.
         a = self._low + 0.5 * (a + 1.0) * (self._high - self._low)
-        obs, reward, terminated, truncated, _ = self._env.step(a)
+        obs, reward, terminated, truncated, info = self._env.step(a)
+        if self._spec.sparse is not None:
+            reward = 1.0 if self._spec.sparse.distance(info) < self.threshold else 0.0
         return np.asarray(obs, dtype=np.float32), float(reward), bool(terminated), bool(truncated)
 
     # -- exact save / restore --------------------------------------------------------------
@@ -126,12 +190,16 @@ class Env:
 
     def get_state(self) -> dict[str, Any]:
         """Everything that determines the future of this environment (picklable)."""
-        import mujoco
+        if self._spec.physics == "classic":
+            state = self._env.unwrapped.state
+            phys = None if state is None else np.array(state, copy=True)
+        else:
+            import mujoco
 
-        model, data = self._mujoco()
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION  # physics + warm start: exact continuation
-        phys = np.empty(mujoco.mj_stateSize(model, spec), dtype=np.float64)
-        mujoco.mj_getState(model, data, phys, spec)
+            model, data = self._mujoco()
+            spec = mujoco.mjtState.mjSTATE_INTEGRATION  # physics + warm start: exact
+            phys = np.empty(mujoco.mj_stateSize(model, spec), dtype=np.float64)
+            mujoco.mj_getState(model, data, phys, spec)
         return {
             "physics": phys,
             "elapsed_steps": self._time_limit()._elapsed_steps,
@@ -141,16 +209,21 @@ class Env:
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Restore a ``get_state`` snapshot (the same environment name)."""
-        import mujoco
-
-        model, data = self._mujoco()
         if self._first_reset:  # gymnasium refuses to step before the first reset
             self._env.reset(seed=0)
-        mujoco.mj_setState(model, data, np.asarray(state["physics"], dtype=np.float64),
-                           mujoco.mjtState.mjSTATE_INTEGRATION)
-        # Derived quantities (positions, contact forces) are recomputed from the state; the
-        # next mj_step recomputes them anyway, this makes observations read now consistent.
-        mujoco.mj_forward(model, data)
+        if self._spec.physics == "classic":
+            phys = state["physics"]
+            self._env.unwrapped.state = None if phys is None else np.array(phys, copy=True)
+        else:
+            import mujoco
+
+            model, data = self._mujoco()
+            mujoco.mj_setState(model, data, np.asarray(state["physics"], dtype=np.float64),
+                               mujoco.mjtState.mjSTATE_INTEGRATION)
+            # Derived quantities (positions, contact forces) are recomputed from the state;
+            # the next mj_step recomputes them anyway, this makes observations read now
+            # consistent.
+            mujoco.mj_forward(model, data)
         self._time_limit()._elapsed_steps = state["elapsed_steps"]
         self._env.unwrapped.np_random.bit_generator.state = copy.deepcopy(state["np_random"])
         self._first_reset = state["first_reset"]
@@ -172,6 +245,7 @@ class Env:
         self._env.close()
 
 
-def make_env(name: str, seed: np.random.SeedSequence | int) -> Env:
-    """``Env(name, seed)``."""
-    return Env(name, seed)
+def make_env(name: str, seed: np.random.SeedSequence | int,
+             threshold: Optional[float] = None) -> Env:
+    """``Env(name, seed, threshold)``."""
+    return Env(name, seed, threshold)

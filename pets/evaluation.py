@@ -24,18 +24,19 @@ def eval_seed(eval_seq: np.random.SeedSequence, step: int) -> np.random.SeedSequ
 
 def evaluate(sac, actor_params, env_name: str, seq: np.random.SeedSequence,
              episodes: int, act: Optional[Callable] = None,
-             lengths: Optional[list] = None) -> list[float]:
+             lengths: Optional[list] = None,
+             threshold: Optional[float] = None) -> list[float]:
     """Returns of ``episodes`` episodes with the deterministic action tanh(μ(x)), or with
     ``act(obs) -> action`` if given (POMP's planner from the policy mean); in float32 mode,
     like training. ``lengths``: a list that gets each episode's (number of steps, wall
-    seconds) (``pets.sweep.calibrate``)."""
+    seconds) (``pets.sweep.calibrate``). ``threshold``: a sparse-reward env's threshold."""
     with float32_mode():
-        return _evaluate(sac, actor_params, env_name, seq, episodes, act, lengths)
+        return _evaluate(sac, actor_params, env_name, seq, episodes, act, lengths, threshold)
 
 
 def _evaluate(sac, actor_params, env_name, seq, episodes: int, act=None,
-              lengths=None) -> list[float]:
-    env = Env(env_name, seq)
+              lengths=None, threshold=None) -> list[float]:
+    env = Env(env_name, seq, threshold)
     returns = []
     for _ in range(episodes):
         start = time.perf_counter()

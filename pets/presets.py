@@ -130,10 +130,14 @@ def paper_preset(agent: str, env: str) -> tuple[dict, dict]:
 
     Returns:
       (overrides {field: value}, sources {field: "table / default"}). ``sac`` gets no PETS
-      fields (an empty preset: SAC's defaults are the usual ones).
+      fields (an empty preset: SAC's defaults are the usual ones); ``eps-sac`` gets PETS-SAC's
+      ε alone.
     """
     if agent == "sac":
         return {}, {}
+    if agent == "eps-sac":  # the ε of PETS-SAC's row, so that the two take as many ε actions
+        over, src = paper_preset("pets-sac", env)
+        return {"epsilon": over["epsilon"]}, {"epsilon": src["epsilon"]}
     base = _base(env)
     if agent in ("pomp", "pets-pomp"):
         if base not in POMP_PAPER:

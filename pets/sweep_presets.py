@@ -238,10 +238,63 @@ agents = [
 FIG6_REDUCED = FIG3_REDUCED.replace('"fig3-reduced"', '"fig6-reduced"').replace(
     "reduced Figure 3", "reduced Figure 6")
 
+# Exploration: tasks where an agent that stops exploring never sees the reward (pets.envs).
+# SAC's entropy, PETS-SAC's Thompson actions (Adam and DBAS searches) and the ε-uniform control
+# (eps-sac: a uniform random action with the same probability ε = 0.4 as PETS-SAC's Thompson
+# action) at SAC's defaults with 64x64 networks; 40k steps (40 episodes of 999 steps) keeps
+# the 40 runs near 1.5 hours on 2 cores with 2 workers.
+_EXPLORATION_AGENTS = """agents = [
+  { agent = "sac", label = "SAC" },
+  { agent = "eps-sac", label = "eps-uniform SAC" },
+  { agent = "pets-sac", action_search = "adam", label = "PETS-SAC (Adam)" },
+  { agent = "pets-sac", action_search = "dbas", label = "PETS-SAC (DBAS)" },
+]"""
+
+EXPLORATION = f"""
+name = "exploration"
+description = "Exploration: SAC, eps-uniform SAC, PETS-SAC (Adam, DBAS) on MountainCarContinuous-v0, 40k steps, 64x64, 10 seeds"
+seeds = 10
+steps = 40000
+learning_starts = 1000
+hidden = [64, 64]
+epsilon = 0.4
+eval_every = 2000
+eval_episodes = 10
+checkpoint_every = 5000
+
+[[study]]
+name = "MountainCar"
+env = "MountainCarContinuous-v0"
+{_EXPLORATION_AGENTS}
+"""
+
+# The same grid at a size a test runs in minutes: both exploration tasks, 2 seeds.
+EXPLORATION_SMOKE = f"""
+name = "exploration-smoke"
+description = "Exploration smoke test: the exploration agents on MountainCarContinuous-v0 and SparseReacher-v5, 1500 steps, 32x32, 1 seed"
+seeds = 1
+steps = 1500
+learning_starts = 1000
+hidden = [32, 32]
+n_chains = 2
+dbas_samples = 64
+dbas_iterations = 3
+epsilon = 0.4
+eval_every = 500
+eval_episodes = 1
+checkpoint_every = 500
+
+[[study]]
+name = "tasks"
+env = ["MountainCarContinuous-v0", "SparseReacher-v5"]
+{_EXPLORATION_AGENTS}
+"""
+
 PRESETS = {"fig1": FIG1, "fig2": FIG2, "fig3": FIG3, "fig5a": FIG5A, "fig5b": FIG5B,
            "fig6": FIG6, "fig1-reduced": FIG1_REDUCED, "fig2-reduced": FIG2_REDUCED,
            "fig3-reduced": FIG3_REDUCED, "fig5a-reduced": FIG5A_REDUCED,
-           "fig5b-reduced": FIG5B_REDUCED, "fig6-reduced": FIG6_REDUCED}
+           "fig5b-reduced": FIG5B_REDUCED, "fig6-reduced": FIG6_REDUCED,
+           "exploration": EXPLORATION, "exploration-smoke": EXPLORATION_SMOKE}
 
 
 def preset(name: str) -> DeepSweep:

@@ -21,6 +21,9 @@ from the environment's source (Gymnasium 1.x ``*_v5.py``, default arguments):
   disagree for states within float32 rounding of ``y = 1`` (in 15,000 random-action steps the
   site's height and the observation's were never on different sides of 1).
 * HalfCheetah: never terminates.
+* MountainCarContinuous: terminated iff the car is at the flag, ``x >= 0.45`` and velocity
+  ``>= 0`` (``obs = (x, velocity)``).
+* SparseReacher (Reacher): never terminates (the 50-step limit truncates).
 
 Truncated-observation variants (``AntTruncated-v5``, ``HumanoidTruncated-v5``) keep ``z`` at
 ``obs[0]`` and share their base environment's rule.
@@ -64,6 +67,10 @@ def _inverted_double_pendulum(o):
     return y <= 1.0
 
 
+def _mountain_car(o):
+    return (o[..., 0] >= 0.45) & (o[..., 1] >= 0.0)
+
+
 def _never(o):
     return jnp.zeros(o.shape[:-1], bool)
 
@@ -76,6 +83,8 @@ TERMINATIONS: dict[str, Callable] = {
     "HalfCheetah": _never,
     "InvertedPendulum": _inverted_pendulum,
     "InvertedDoublePendulum": _inverted_double_pendulum,
+    "MountainCarContinuous": _mountain_car,
+    "SparseReacher": _never,
 }
 
 

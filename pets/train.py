@@ -5,7 +5,8 @@
 1. act — for t < ``learning_starts`` uniformly at random on the box; afterwards PETS-SAC,
    with probability ε_t (``thompson.epsilon_at``), takes the Thompson-sampling action
    (``ThompsonActor``: a uniformly chosen Langevin chain, maximised by Adam or DBAS), and
-   otherwise, like SAC, a sample of the policy (Algorithm 1);
+   otherwise, like SAC, a sample of the policy (Algorithm 1); eps-sac, with the same ε_t,
+   takes a uniformly random action instead of the Thompson one (counted as ``thompson_actions``);
 2. step the environment; store ``(x, a, r, x', terminated)`` (a truncation only resets);
 3. once the buffer holds ``learning_starts`` transitions: one jitted SAC update of
    ``gradient_steps`` steps over pre-sampled minibatches, and for PETS-SAC one jitted
@@ -16,7 +17,9 @@ POMP and PETS-POMP (``pets.pomp``) run MBPO's model side, act with the D3P plann
 Thompson action of PETS-POMP gets D3P's action as one more start) and update with POMP's
 policy loss through the model (``update(state, batches, dynamics)``); PETS-POMP's ε coin and
 chain minibatches come from a generator of their own (``LoopState.pets_rng``), so that with
-ε = 0 it is POMP bit for bit. Their evaluations plan too (5 D3P iterations from the mean).
+ε = 0 it is POMP bit for bit; eps-sac's coin and uniform actions come from the same kind of
+generator, so that with ε = 0 it is SAC bit for bit. POMP's evaluations plan too (5 D3P
+iterations from the mean).
 
 A final evaluation always runs at the last step, whatever ``eval_every`` is (a resumed run
 with a larger budget redoes it at its new last step). Divergence is caught, not stored: a
@@ -50,7 +53,8 @@ from . import checkpoint
 from lmclsvi import faults, jax_cache, validation as v
 from .board import Board
 from .checkpoint import LoopState, to_numpy
-from .config import (AGENTS, MBPO_AGENTS, PETS_AGENTS, POMP_AGENTS, TrainConfig, checkpoint_path,
+from .config import (AGENTS, EPSILON_AGENTS, MBPO_AGENTS, PETS_AGENTS, POMP_AGENTS, TrainConfig,
+                     checkpoint_path,
                      config_from_json, jsonable, make_config, run_id_of)
 from .envs import Env, seed_int
 from .evaluation import eval_seed, evaluate
@@ -123,9 +127,10 @@ def _pomp_args(cfg: TrainConfig):
 
 
 def _pets_rng(cfg: TrainConfig) -> Optional[np.random.Generator]:
-    """PETS-POMP's own generator (the ε coin, the chains' minibatches): a child of the
-    run's SeedSequence that no other stream uses, so that POMP's streams are untouched."""
-    if cfg.agent != "pets-pomp":
+    """PETS-POMP's and eps-sac's own generator (the ε coin; the chains' minibatches, the
+    uniform actions): a child of the run's SeedSequence that no other stream uses, so that
+    POMP's and SAC's streams are untouched (with ε = 0 each is its base agent bit for bit)."""
+    if cfg.agent not in ("pets-pomp",) + EPSILON_AGENTS:
         return None
     return np.random.default_rng(np.random.SeedSequence(cfg.seed, spawn_key=(100,)))
 
@@ -221,7 +226,7 @@ def _train(config: TrainConfig, resume: bool, store, stop_at: Optional[int],
     run_id = run_id_of(cfg)
     root = np.random.SeedSequence(cfg.seed)
     env_seq, eval_seq, np_seq, jax_seq = root.spawn(4)
-    env = Env(cfg.env, env_seq)
+    env = Env(cfg.env, env_seq, cfg.sparse_threshold)
     try:
         check_memory(f"run {run_id}", cfg.env, min(cfg.buffer_size, cfg.steps), env.obs_dim,
                      env.act_dim)
@@ -231,6 +236,7 @@ def _train(config: TrainConfig, resume: bool, store, stop_at: Optional[int],
     pets = cfg.agent in PETS_AGENTS
     model_based = cfg.agent in MBPO_AGENTS
     pomp = cfg.agent in POMP_AGENTS
+    eps_uniform = cfg.agent in EPSILON_AGENTS
     sac, critics, actor = _agents(cfg.sac, cfg.langevin if pets else None,
                                   cfg.thompson if pets else None, env.obs_dim, env.act_dim,
                                   _pomp_args(cfg))
@@ -306,7 +312,7 @@ def _train(config: TrainConfig, resume: bool, store, stop_at: Optional[int],
                                      sac_state, mstate.dynamics, o, True)[0]
         t0, lengths = time.perf_counter(), None if timings is None else []
         rets = evaluate(sac, sac_state.actor_params, cfg.env, eval_seed(eval_seq, step),
-                        cfg.eval_episodes, act, lengths)
+                        cfg.eval_episodes, act, lengths, cfg.sparse_threshold)
         if timings is not None:
             timings.append(("eval", step, time.perf_counter() - t0, lengths))
         if not np.all(np.isfinite(rets)):
@@ -333,6 +339,9 @@ def _train(config: TrainConfig, resume: bool, store, stop_at: Optional[int],
                         n_ts += 1
                 elif pets and rng.random() < epsilon_at(cfg.thompson, t):
                     action, _ = actor.act(k_act, sac_state, ens_state, obs)
+                    n_ts += 1
+                elif eps_uniform and coin_rng.random() < epsilon_at(cfg.thompson, t):
+                    action = coin_rng.uniform(-1.0, 1.0, env.act_dim).astype(np.float32)
                     n_ts += 1
                 else:
                     action = sac.sample_action(sac_state.actor_params, obs, k_act)
@@ -377,7 +386,7 @@ def _train(config: TrainConfig, resume: bool, store, stop_at: Optional[int],
                 if bad:
                     raise diverged(done, bad[0])
                 row["steps_per_sec"] = (done - s_log) / max(now - t_log, 1e-9)
-                if pets:
+                if pets or eps_uniform:
                     row["epsilon"] = epsilon_at(cfg.thompson, t)
                     row["thompson_actions"] = n_ts
                 store.log_metrics(run_id, done, row)

@@ -55,7 +55,8 @@ def test_termination_is_not_truncation():
     assert trunc and not term
 
 
-@pytest.mark.parametrize("name", ["Hopper-v5", "InvertedDoublePendulum-v5"])
+@pytest.mark.parametrize("name", ["Hopper-v5", "InvertedDoublePendulum-v5",
+                                  "MountainCarContinuous-v0", "SparseReacher-v5"])
 def test_restore_mid_episode_continues_bit_for_bit(name):
     rng = np.random.default_rng(0)
     env = Env(name, np.random.SeedSequence(1))
@@ -63,7 +64,8 @@ def test_restore_mid_episode_continues_bit_for_bit(name):
     for _ in range(25):
         env.step(rng.uniform(-1, 1, env.act_dim))
     snap = pickle.loads(pickle.dumps(env.get_state()))
-    actions = rng.uniform(-1, 1, (250, env.act_dim))  # long enough to cross at least one reset
+    # Long enough to cross at least one reset (MountainCar's episodes are 999 steps).
+    actions = rng.uniform(-1, 1, (250 if env.max_episode_steps < 999 else 1200, env.act_dim))
     expected = _roll(env, actions)
     other = Env(name, np.random.SeedSequence(123))  # a different seed: state wins
     other.set_state(snap)
@@ -103,3 +105,54 @@ def test_grow_equals_a_buffer_allocated_large_and_refuses_after_wrapping():
         wrapped.add([t], [t], t, [t], False)
     with pytest.raises(ValueError, match="already wrapped"):
         wrapped.grow(5)
+
+
+def test_sparse_reacher_pays_one_exactly_within_the_threshold():
+    """The sparse reward is the indicator of Reacher's own distance (minus its reward_dist):
+    recomputed from the fingertip and target bodies; a threshold above every distance pays
+    every step, and the default pays a random arm (almost) never."""
+    env = Env("SparseReacher-v5", np.random.SeedSequence(2), threshold=0.2)
+    wide = Env("SparseReacher-v5", np.random.SeedSequence(2), threshold=0.2)
+    rng = np.random.default_rng(0)
+    env.reset(), wide.reset()
+    rewards, distances = [], []
+    for _ in range(200):
+        a = rng.uniform(-1, 1, env.act_dim)
+        obs, r, term, trunc = env.step(a)
+        data = env._env.unwrapped.data
+        distances.append(np.linalg.norm(data.body("fingertip").xpos - data.body("target").xpos))
+        rewards.append(r)
+        assert not term
+        if trunc:
+            env.reset()
+    rewards, distances = np.array(rewards), np.array(distances)
+    np.testing.assert_array_equal(rewards, (distances < 0.2).astype(float))
+    assert set(np.unique(rewards)) <= {0.0, 1.0} and 0 < rewards.sum() < len(rewards)
+    assert Env("SparseReacher-v5", 0).threshold == 0.05
+
+
+def test_mountain_car_termination_rule_matches_the_env():
+    """pets.termination's rule on the observation agrees with the env's own flag."""
+    from pets.termination import terminated
+
+    env = Env("MountainCarContinuous-v0", np.random.SeedSequence(0))
+    env.reset()
+    flags, rules = [], []
+    for t in range(999):  # a bang-bang controller on the velocity's sign reaches the flag
+        obs = env._env.unwrapped.state
+        obs, r, term, trunc = env.step(np.array([1.0 if obs[1] >= 0 else -1.0]))
+        flags.append(term)
+        rules.append(bool(terminated("MountainCarContinuous-v0", obs)))
+        if term or trunc:
+            break
+    assert flags[-1] and r > 90  # reached: +100 minus the control cost
+    assert flags == rules
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.1, 0.25, float("nan")])
+def test_sparse_threshold_out_of_range_is_one_line(bad):
+    from lmclsvi.validation import ConfigError
+    with pytest.raises(ConfigError, match=r"sparse_threshold must be in \(0.0, 0.2\]"):
+        Env("SparseReacher-v5", 0, threshold=bad)
+    with pytest.raises(ConfigError, match="applies only to the sparse-reward envs"):
+        Env("Hopper-v5", 0, threshold=0.1)
