@@ -6,9 +6,10 @@
     res = lmclsvi.run(mdp, cfg, n_episodes=2000, seeds=[0, 1, 2])
     res.regret, res.cumulative_regret, res.diagnostics
 
-The public names load on first use (PEP 562), so ``import lmclsvi.validation`` (shared with
-``pets``) imports no JAX and leaves ``jax_enable_x64`` alone; the JAX modules of the theory side
-switch float64 on through ``lmclsvi.jax64``, the one place that does.
+The public names load on first use (PEP 562), so importing the package imports no JAX and
+leaves ``jax_enable_x64`` alone; the JAX modules of the theory side switch float64 on through
+``lmclsvi.jax64``, the one place that does. The error classes are the experiment layer's
+(``lab.validation``), re-exported here for users of the theory side.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ import importlib
 # public name -> the submodule that defines it
 _EXPORTS = {
     "AGENTS": "config", "MODES": "config", "AgentConfig": "config",
-    "ConfigError": "validation", "InputError": "validation", "UsageError": "validation",
+    "ConfigError": "lab.validation", "InputError": "lab.validation",
+    "UsageError": "lab.validation",
     "RunResult": "runner", "SamplerDivergedError": "runner", "run": "runner",
     "run_instances": "runner",
 }
@@ -29,7 +31,9 @@ __all__ = sorted(_EXPORTS)
 def __getattr__(name: str):
     if name not in _EXPORTS:
         raise AttributeError(f"module 'lmclsvi' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    module = _EXPORTS[name]
+    module = module if "." in module else f"{__name__}.{module}"
+    value = getattr(importlib.import_module(module), name)
     globals()[name] = value   # later lookups skip __getattr__
     return value
 

@@ -30,7 +30,7 @@ import numpy as np
 
 from .jax64 import jax, jnp
 
-from . import validation as v
+from lab import validation as v
 from .checks import check_num_steps, check_positive_finite, is_traced
 
 Array = jax.Array

@@ -30,9 +30,10 @@ import synthetic_mdps as sm
 from synthetic_mdps.core import resolve_params
 from synthetic_mdps.summary import format_rows, summarize
 
-from . import cli_sweep, faults
-from . import validation as v
-from .validation import NONE_WORDS, HelpFormatter, InputError, Parser, UsageError, \
+from . import cli_sweep
+from lab import faults
+from lab import validation as v
+from lab.validation import NONE_WORDS, HelpFormatter, InputError, Parser, UsageError, \
     add_options, option_values
 
 # Other packages add subcommands through this entry-point group: ``name = "pkg.mod:register"``

@@ -19,10 +19,10 @@ import sys
 from pathlib import Path
 from typing import Optional
 
-from . import faults
+from lab import faults
 from .store import DEFAULT_PATH, Store
 from .train_sweep_results import COLUMNS as _DEEP_COLUMNS, evaluations
-from .validation import ConfigError, HelpFormatter, UsageError, add_options, option_values
+from lab.validation import ConfigError, HelpFormatter, UsageError, add_options, option_values
 
 COMMANDS = ("sweep", "results", "report")
 
@@ -114,7 +114,7 @@ class SweepSettings:
     workers: int = 1
 
     def __post_init__(self):
-        from .executor import check_executor
+        from lab.executor import check_executor
         if not isinstance(self.store, str) or not self.store or "\0" in self.store:
             raise ConfigError(f"store must be a file path, got {self.store!r}")
         check_executor(self.executor, self.workers, self.address)
@@ -164,7 +164,7 @@ def cmd_sweep(args, extra) -> int:
                   f"{settings.store}")
             n = run_sweep(sweep, store, settings.executor, settings.workers, settings.address,
                           progress=not args.no_progress)
-        except KeyboardInterrupt as err:       # Ctrl-C or SIGTERM (lmclsvi.faults)
+        except KeyboardInterrupt as err:       # Ctrl-C or SIGTERM (lab.faults)
             left = len(pending_tasks(sweep, store))
             stored = 0 if todo is None else len(todo) - left
             print(f"interrupted: {stored} tasks stored this time, {left} left; rerun "

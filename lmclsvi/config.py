@@ -11,11 +11,11 @@ import dataclasses
 import math
 from typing import Optional
 
-from . import validation as v
+from lab import validation as v
 from .action_search import INITS, METHODS
 from .agents import AGENT_KINDS, AGENTS
 from .theory import BETA_RULES
-from .validation import ConfigError  # lmclsvi.ConfigError, the one class
+from lab.validation import ConfigError  # lmclsvi.ConfigError, the one class
 
 MODES = ("theory", "tuned")
 LMC_SAMPLERS = ("exact-law", "chain")

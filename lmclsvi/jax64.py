@@ -8,16 +8,16 @@ exactness tests compare against a naive recomputation to 1e-12). Every module of
 
 so no theory module can build an array before x64 is on, whatever the import order. Nothing else
 in the code base touches the flag. Importing the package ``lmclsvi`` itself loads no JAX (its
-``__init__`` is lazy), so ``lmclsvi.validation`` can be shared with ``pets`` without switching
+``__init__`` is lazy), so ``lab.validation`` can be shared with ``pets`` without switching
 the deep side to float64; ``pets`` never imports this module.
 
-It also turns on JAX's persistent compilation cache (``lmclsvi.jax_cache``: where it lives, how
+It also turns on JAX's persistent compilation cache (``lab.jax_cache``: where it lives, how
 to turn it off), so a second process compiles nothing that an earlier one compiled.
 """
 
 import jax
 
-from .jax_cache import compilation_cache_dir, enable
+from lab.jax_cache import compilation_cache_dir, enable
 
 jax.config.update("jax_enable_x64", True)
 enable()

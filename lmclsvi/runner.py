@@ -33,9 +33,9 @@ from synthetic_mdps import (InvalidMDPError, LinearMDP, optimal_values,
 from . import theory
 from .agents import Constants, make_agent, start_rule
 from .config import AgentConfig, ConfigError, check_theory_applies
-from .faults import human_bytes, machine_memory
+from lab.faults import human_bytes, machine_memory
 from .linear_env import LinearEnv
-from .validation import InputError, seed_list
+from lab.validation import InputError, seed_list
 
 DIAGNOSTICS = ("lmc_steps", "condition_number", "lmc_step_size", "ascent_steps")
 

@@ -29,8 +29,8 @@ from typing import Any, Iterable, NamedTuple
 
 import numpy as np
 
-from .faults import write_failure
-from .validation import InputError
+from lab.faults import write_failure
+from lab.validation import InputError
 
 SCHEMA_VERSION = 1
 DEFAULT_PATH = Path("results") / "lmclsvi.sqlite"

@@ -8,7 +8,7 @@ Executors (``run_sweep(..., executor=...)``):
 * ``ray``: the same tasks as Ray remote calls on a cluster (``ray start --head`` on one
   machine, ``--address`` from any other; without an address a local Ray instance starts).
 
-The executors are ``lmclsvi.executor``'s, shared with the deep side's ``lmclsvi train-sweep``.
+The executors are ``lab.executor``'s, shared with the deep side's ``lmclsvi train-sweep``.
 Only this process writes to the store, as each task comes back, so a killed sweep loses at
 most the tasks in flight and a resumed one holds exactly what an uninterrupted one would.
 Two sweep processes on one store split its tasks through per-task claim rows
@@ -21,9 +21,9 @@ from typing import Callable
 
 from tqdm.auto import tqdm
 
-from .executor import EXECUTORS, check_executor, execute
+from lab.executor import EXECUTORS, check_executor, execute
 from .store import RunRecord, Store, package_version
-from .validation import ConfigError
+from lab.validation import ConfigError
 from .sweepfile import Sweep, Task
 
 __all__ = ["EXECUTORS", "check_executor", "execute_task", "execute_tasks", "program_groups",
@@ -90,7 +90,7 @@ def run_sweep(sweep: Sweep, store: Store, executor: str = "local", workers: int 
     Tasks are claimed first (``Store.claim``): a task that another live sweep process on the
     same store has claimed is left to it, so two processes split the work and every run is
     computed and stored once. Claims of unfinished tasks are released on the way out. The
-    executors are ``lmclsvi.executor``'s (one job per compiled program: the tasks that share
+    executors are ``lab.executor``'s (one job per compiled program: the tasks that share
     it, run one after the other; this process writes the store, task by task).
     """
     check_executor(executor, workers, address)
@@ -135,7 +135,7 @@ def check_budget(tasks: list[Task], store_path) -> None:
     import shutil
     from pathlib import Path
 
-    from .faults import human_bytes
+    from lab.faults import human_bytes
     from .runner import check_memory, curve_bytes
     limit, total = _value_limit(), 0
     for t in tasks:

@@ -35,18 +35,18 @@ from pathlib import Path
 import synthetic_mdps as sm
 
 from .config import AgentConfig, check_theory_applies
-from .grid import MAX_RUNS, MAX_TASKS, SweepFileError, read_toml, read_toml_path
-from .grid import check_keys as _keys
-from .grid import entries as _entries
-from .grid import grid_size as _grid_size
-from .grid import name as _name
-from .grid import product as _product
-from .grid import seed_count as _seed_count
-from .grid import seeds as _seeds
-from .grid import typed as _typed
-from .grid import values as _values
+from lab.grid import MAX_RUNS, MAX_TASKS, SweepFileError, read_toml, read_toml_path
+from lab.grid import check_keys as _keys
+from lab.grid import entries as _entries
+from lab.grid import grid_size as _grid_size
+from lab.grid import name as _name
+from lab.grid import product as _product
+from lab.grid import seed_count as _seed_count
+from lab.grid import seeds as _seeds
+from lab.grid import typed as _typed
+from lab.grid import values as _values
 from .store import config_hash
-from .validation import SEED_MAX, ConfigError
+from lab.validation import SEED_MAX, ConfigError
 
 __all__ = ["Sweep", "Task", "SweepFileError", "load", "load_path", "from_dict", "MAX_TASKS",
            "MAX_RUNS", "TOP_KEYS", "STUDY_KEYS"]

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from .store import open_for_reading
-from .validation import UsageError
+from lab.validation import UsageError
 
 __all__ = ["EvalRow", "COLUMNS", "train_sweeps", "curve_label", "evaluations"]
 

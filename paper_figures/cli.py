@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from lmclsvi.store import DEFAULT_PATH
-from lmclsvi.validation import HelpFormatter, UsageError, output_dir
+from lab.validation import HelpFormatter, UsageError, output_dir
 
 
 def register_figures(sub) -> None:

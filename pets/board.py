@@ -4,7 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Optional
 
-from lmclsvi import validation as v
+from lab import validation as v
 
 __all__ = ["Board"]
 

@@ -37,8 +37,8 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
-from lmclsvi import faults
-from lmclsvi import validation as v
+from lab import faults
+from lab import validation as v
 from .envs import Env
 from .replay import ReplayBuffer
 

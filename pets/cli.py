@@ -6,7 +6,7 @@ through the ``lmclsvi.commands`` entry point); ``main(argv)`` is the same comman
 
 Every field of ``TrainConfig`` and its sub-configs (``pets.config.SUB_CONFIGS``: SAC, Langevin,
 Thompson, MBPO, dynamics) is an option ``--field-name`` whose help is the field's docstring
-entry (``lmclsvi.validation``, the generator the theory side's ``lmclsvi run`` uses too). Precedence: defaults < ``--preset
+entry (``lab.validation``, the generator the theory side's ``lmclsvi run`` uses too). Precedence: defaults < ``--preset
 paper`` < explicit options. Tuples are comma-separated (``--hidden 256,256``), optional fields
 take ``none``. ``--seeds 0,1,2`` runs the seeds one after another (each with its own
 environment, so they cannot share one compiled program as the theory side's do).
@@ -17,8 +17,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from lmclsvi import faults
-from lmclsvi.validation import ConfigError, HelpFormatter, InputError, Parser, UsageError, \
+from lab import faults
+from lab.validation import ConfigError, HelpFormatter, InputError, Parser, UsageError, \
     add_options, option_values, seed_list
 
 __all__ = ["register", "main", "build_parser"]
@@ -48,7 +48,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``train`` subcommand to an argparse subparsers object; returns its parser.
 
     The handler is ``args.run(args, extra) -> exit status``; bad input raises an
-    ``lmclsvi.validation.InputError`` (one line) for the caller to print.
+    ``lab.validation.InputError`` (one line) for the caller to print.
     """
     parser = subparsers.add_parser(
         "train", help="train SAC, MBPO, POMP or their PETS versions on a Gymnasium MuJoCo "
@@ -93,7 +93,7 @@ def cmd_train(args, extra=()) -> int:
     for i, cfg in enumerate(configs):
         try:
             result = train(cfg, resume=args.resume)
-        except KeyboardInterrupt as err:       # Ctrl-C or SIGTERM (lmclsvi.faults)
+        except KeyboardInterrupt as err:       # Ctrl-C or SIGTERM (lab.faults)
             kept = getattr(err, "kept", f"run {run_id_of(cfg)} stopped before its first "
                                              f"step; its checkpoint and rows are as they were")
             print(f"interrupted: {kept}; {i} of {len(configs)} seeds finished before it",

@@ -16,9 +16,9 @@ import sys
 from pathlib import Path
 from typing import Optional
 
-from lmclsvi import faults
+from lab import faults
 from lmclsvi.store import DEFAULT_PATH, check_file
-from lmclsvi.validation import ConfigError, HelpFormatter, UsageError, add_options, \
+from lab.validation import ConfigError, HelpFormatter, UsageError, add_options, \
     integer, number, option_values
 
 __all__ = ["register", "TrainSweepSettings", "load_sweep", "cmd_train_sweep"]
@@ -52,7 +52,7 @@ class TrainSweepSettings:
     calibrate_steps: int = 200
 
     def __post_init__(self):
-        from lmclsvi.executor import check_executor
+        from lab.executor import check_executor
         if not isinstance(self.store, str) or not self.store or "\0" in self.store:
             raise ConfigError(f"store must be a file path, got {self.store!r}")
         check_executor(self.executor, self.workers, self.address)
@@ -138,7 +138,7 @@ def cmd_train_sweep(args, extra) -> int:
         done = runner.run_sweep(deep, settings.store, settings.executor, settings.workers,
                                 settings.address, settings.cpus_per_run, settings.gpus_per_run,
                                 progress=not args.no_progress)
-    except KeyboardInterrupt as err:           # Ctrl-C or SIGTERM (lmclsvi.faults)
+    except KeyboardInterrupt as err:           # Ctrl-C or SIGTERM (lab.faults)
         print(f"interrupted: {_kept(deep, settings.store)}; rerun the same command to resume",
               file=sys.stderr)
         return faults.exit_status(err)
@@ -152,7 +152,7 @@ def cmd_train_sweep(args, extra) -> int:
 def _kept(deep, store: str) -> str:
     """What a stopped sweep left: runs done, runs that resume from a checkpoint (or, where
     the store cannot even be read now, as on a full disk, that what was committed is kept)."""
-    from lmclsvi.validation import InputError
+    from lab.validation import InputError
 
     from . import sweep as runner
     try:

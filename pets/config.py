@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 from typing import Optional
 
-from lmclsvi import validation as v
+from lab import validation as v
 from .dynamics import DynamicsConfig
 from .envs import ENVS, sparse_threshold
 from .langevin import LangevinConfig

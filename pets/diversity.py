@@ -31,7 +31,7 @@ import jax
 import numpy as np
 
 from lmclsvi.store import open_for_reading, open_for_writing
-from lmclsvi.validation import InputError
+from lab.validation import InputError
 
 from .envs import Env, seed_int
 from .config import PETS_AGENTS, POMP_AGENTS

@@ -50,7 +50,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from lmclsvi import validation as v
+from lab import validation as v
 from .precision import jit
 
 __all__ = ["DynamicsConfig", "DynamicsState", "Normaliser", "GaussianMLP", "Dynamics",

@@ -106,7 +106,7 @@ def sparse_threshold(name: str, threshold: Optional[float]) -> Optional[float]:
     """The sparse-reward threshold a run of env ``name`` uses: None for a dense env, the env's
     default for ``threshold=None``; ConfigError (one line) for a threshold out of range or
     given to a dense env."""
-    from lmclsvi import validation as v
+    from lab import validation as v
 
     spec = env_spec(name)
     if spec.sparse is None:

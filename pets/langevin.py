@@ -50,7 +50,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from lmclsvi import validation as v
+from lab import validation as v
 from .networks import TwinCritic
 from .precision import jit
 from .replay import Batch

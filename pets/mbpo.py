@@ -37,7 +37,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from lmclsvi import validation as v
+from lab import validation as v
 from .dynamics import Dynamics, DynamicsConfig, DynamicsState, FitInfo
 from .networks import tanh_gaussian_sample
 from .precision import jit

@@ -37,7 +37,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from lmclsvi import validation as v
+from lab import validation as v
 from .d3p import D3PSettings, d3p
 from .dynamics import Dynamics, DynamicsConfig, DynamicsState
 from .networks import tanh_gaussian_sample

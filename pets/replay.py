@@ -47,8 +47,8 @@ def check_memory(where: str, env: str, capacity: int, obs_dim: int, act_dim: int
     """Refuse (ConfigError, one line) a replay buffer this machine's memory cannot hold,
     with its size and the largest capacity that fits (before anything is allocated: numpy
     would otherwise fail mid-run, or the run would swap)."""
-    from lmclsvi.faults import human_bytes, machine_memory
-    from lmclsvi.validation import ConfigError
+    from lab.faults import human_bytes, machine_memory
+    from lab.validation import ConfigError
 
     memory = machine_memory()
     need = COPIES * buffer_bytes(capacity, obs_dim, act_dim)

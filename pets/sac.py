@@ -32,7 +32,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from lmclsvi import validation as v
+from lab import validation as v
 from .networks import Actor, TwinCritic, tanh_gaussian_sample
 from .precision import jit
 from .replay import Batch

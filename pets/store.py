@@ -27,7 +27,7 @@ import sqlite3
 import time
 from pathlib import Path
 
-from lmclsvi.faults import write_failure
+from lab.faults import write_failure
 from lmclsvi.store import claim_keys, open_for_reading, open_for_writing, release_keys
 
 __all__ = ["Store"]

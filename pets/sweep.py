@@ -1,5 +1,5 @@
 """Run a deep-RL sweep (``pets.sweepfile``) into the store, resumably, on the theory side's
-executors (``lmclsvi.executor``).
+executors (``lab.executor``).
 
 A run is a chain of jobs, one per checkpoint interval: job ``i`` resumes the run from its
 checkpoint (bytes carried in the job), trains ``checkpoint_every`` steps (``train(...,
@@ -7,7 +7,7 @@ stop_at=...)``) and returns what it logged (``Recorder``: the store calls, not a
 its new checkpoint. Only the sweep process writes: it applies the rows in one transaction
 (``pets.store.Store.replay``), then replaces the checkpoint file atomically. Locally it then
 sends the next job; on Ray a run is one task that goes on to the next interval itself
-(``next_job``) and streams each interval's result back as it ends (``lmclsvi.executor``). So
+(``next_job``) and streams each interval's result back as it ends (``lab.executor``). So
 
 * killing the sweep (even ``kill -9``) loses at most one interval per run in flight: the next
   sweep resumes each run from its file (rows logged after it are deleted and redone by
@@ -32,8 +32,8 @@ import time
 from pathlib import Path
 from typing import NamedTuple, Optional
 
-from lmclsvi.executor import PREALLOCATE, check_executor, execute
-from lmclsvi.validation import ConfigError
+from lab.executor import PREALLOCATE, check_executor, execute
+from lab.validation import ConfigError
 
 from .sweepfile import DeepSweep, RunSpec
 

@@ -36,9 +36,9 @@ import json
 import typing
 from pathlib import Path
 
-from lmclsvi.grid import MAX_RUNS, MAX_TASKS, SweepFileError, read_toml, read_toml_path
-from lmclsvi.grid import check_keys, entries, grid_size, name, product, seed_count, seeds, typed
-from lmclsvi.validation import ConfigError
+from lab.grid import MAX_RUNS, MAX_TASKS, SweepFileError, read_toml, read_toml_path
+from lab.grid import check_keys, entries, grid_size, name, product, seed_count, seeds, typed
+from lab.validation import ConfigError
 
 __all__ = ["RunSpec", "DeepSweep", "load", "load_path", "from_dict", "SweepFileError",
            "TOP_KEYS", "STUDY_KEYS", "SWEEP_SET", "DEFAULT_CHECKPOINT_EVERY", "field_kinds"]

@@ -40,7 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from lmclsvi import validation as v
+from lab import validation as v
 
 from .networks import tanh_gaussian_log_prob
 from .precision import jit

@@ -50,7 +50,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import checkpoint
-from lmclsvi import faults, jax_cache, validation as v
+from lab import faults, jax_cache, validation as v
 from .board import Board
 from .checkpoint import LoopState, to_numpy
 from .config import (AGENTS, EPSILON_AGENTS, MBPO_AGENTS, PETS_AGENTS, POMP_AGENTS, TrainConfig,
@@ -199,7 +199,7 @@ def train(config: TrainConfig, resume: bool = False, store=None,
 
     Runs in ``pets.precision.float32_mode``: the same numbers, bit for bit, whether the
     process has ``jax_enable_x64`` on (the theory side imported) or not. Turns on JAX's
-    persistent compilation cache (``lmclsvi.jax_cache``; ``LMCLSVI_JAX_CACHE=off`` turns it
+    persistent compilation cache (``lab.jax_cache``; ``LMCLSVI_JAX_CACHE=off`` turns it
     off), so the programs of a setting compile once per machine, not once per process.
 
     ``store``: where the rows go instead of ``Store(config.store)`` (an object with its
@@ -411,7 +411,7 @@ def _train(config: TrainConfig, resume: bool, store, stop_at: Optional[int],
         if not (evals and evals[-1][0] == final):
             evaluation(final)
         store.set_progress(run_id, final, "done")
-    except KeyboardInterrupt as err:   # Ctrl-C or SIGTERM (lmclsvi.faults): say what is kept
+    except KeyboardInterrupt as err:   # Ctrl-C or SIGTERM (lab.faults): say what is kept
         # The file, not last_good: the signal may land after a checkpoint's rename and
         # before last_good is updated.
         last_good = checkpoint.header_step(ckpt) or last_good

@@ -13,7 +13,7 @@ import argparse
 import sys
 import time
 
-from lmclsvi.validation import InputError, Parser, UsageError, output_dir
+from lab.validation import InputError, Parser, UsageError, output_dir
 
 DESCRIPTION = __doc__.split("\n\n")[1]
 
@@ -68,7 +68,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``check`` subcommand to an argparse subparsers object.
 
     Sets ``run=run_command`` (called as ``args.run(args, extra)``) and ``func`` (the same)
-    as defaults. Bad input raises ``lmclsvi.validation.UsageError`` (an ``InputError``) for the
+    as defaults. Bad input raises ``lab.validation.UsageError`` (an ``InputError``) for the
     caller to print as one line with exit status 2.
     """
     p = subparsers.add_parser("check", help="numerical checks of Appendix C, with verdicts",

@@ -71,7 +71,7 @@ def test_the_pin_finder_finds_each_kind_of_pin(snippet):
 
 
 def test_local_workers_that_may_share_an_accelerator_do_not_preallocate(monkeypatch):
-    from lmclsvi.executor import PREALLOCATE, execute
+    from lab.executor import PREALLOCATE, execute
     monkeypatch.delenv(PREALLOCATE, raising=False)
     seen = []
     execute([PREALLOCATE, "JAX_PLATFORMS"], os.getenv, lambda job, r: seen.append((job, r)),

@@ -13,7 +13,7 @@ from hypothesis import given, strategies as st
 pytest.importorskip("flax")
 pytest.importorskip("gymnasium")
 
-from lmclsvi import faults  # noqa: E402
+from lab import faults  # noqa: E402
 from pets import checkpoint as ck  # noqa: E402
 
 RAW = {"run_id": "sac-InvertedPendulum-v5-0-abc", "step": 120, "ep_len": 7,

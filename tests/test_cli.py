@@ -75,10 +75,13 @@ def _imported_packages(path) -> set[str]:
 
 
 def test_imports_go_one_way():
-    """synthetic_mdps <- lmclsvi <- (proofs_check, pets, paper_figures), even lazily."""
+    """lab (the experiment layer) <- everything; synthetic_mdps <- lmclsvi <- (proofs_check,
+    pets, paper_figures), even lazily."""
     from pathlib import Path
     root = Path(__file__).resolve().parent.parent
-    upward = {"synthetic_mdps": {"lmclsvi", "proofs_check", "pets", "paper_figures"},
+    sides = {"synthetic_mdps", "lmclsvi", "proofs_check", "pets", "paper_figures"}
+    upward = {"lab": sides,
+              "synthetic_mdps": {"lmclsvi", "proofs_check", "pets", "paper_figures"},
               "lmclsvi": {"proofs_check", "pets", "paper_figures"}}
     for package, forbidden in upward.items():
         for path in (root / package).rglob("*.py"):

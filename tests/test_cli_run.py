@@ -14,7 +14,8 @@ import pytest
 
 import lmclsvi
 import synthetic_mdps as sm
-from lmclsvi import cli, validation
+from lmclsvi import cli
+from lab import validation
 
 TINY = ["--family", "pl-bump", "--mdp-n-states", "4", "--mdp-horizon", "3", "--no-progress"]
 

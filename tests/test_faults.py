@@ -1,4 +1,4 @@
-"""Faults beyond kill -9 on the theory side (lmclsvi.faults, lmclsvi.store, lmclsvi.sweep):
+"""Faults beyond kill -9 on the theory side (lab.faults, lmclsvi.store, lmclsvi.sweep):
 a disk that fills during a write, a reader during a write, SIGTERM and a second Ctrl-C, and
 budgets the machine cannot hold. Each fault is injected at several points; what was
 committed before it must be intact and a rerun must complete it bit for bit.
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lmclsvi import faults
+from lab import faults
 from lmclsvi.cli import main
 from lmclsvi.store import RunRecord, Store, config_hash
 
@@ -73,7 +73,7 @@ def clean(tmp_path_factory) -> dict:
 @contextlib.contextmanager
 def file_size_limit(n_bytes: int):
     """This process's writes past ``n_bytes`` in any file fail with EFBIG (SIGXFSZ ignored,
-    as ``lmclsvi.faults.trap_signals`` does in the command lines)."""
+    as ``lab.faults.trap_signals`` does in the command lines)."""
     soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
     old = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     resource.setrlimit(resource.RLIMIT_FSIZE, (n_bytes, hard))
@@ -361,7 +361,7 @@ def test_a_budget_beyond_memory_is_refused_up_front_even_in_a_dry_run(tmp_path, 
 def test_a_run_too_long_for_one_sqlite_value_or_the_free_disk_is_refused(tmp_path, monkeypatch):
     from lmclsvi import runner, sweep as sweeps
     from lmclsvi.sweepfile import load
-    from lmclsvi.validation import ConfigError
+    from lab.validation import ConfigError
     monkeypatch.setattr(runner, "machine_memory", lambda: 10**15)      # memory is not the limit
     # 8 + 33 H bytes per episode at H=5: 173; 10^9 / 173 = 5,780,346 episodes fit one value.
     fits, too_long = load(HUGE.format(K=5_780_346)), load(HUGE.format(K=5_780_347))

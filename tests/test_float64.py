@@ -32,7 +32,7 @@ def test_importing_synthetic_mdps_loads_no_solver_or_jax():
 
 
 def test_importing_pets_configs_leaves_float64_off():
-    # pets validates through lmclsvi.validation, which must not pull in lmclsvi's JAX modules.
+    # pets validates through lab.validation, which must not pull in lmclsvi's JAX modules.
     code = ("import sys, pets.config, pets.sac, pets.langevin, pets.thompson, pets.train, jax; "
             "print('lmclsvi.jax64' in sys.modules, jax.config.jax_enable_x64)")
     assert _run(code) == "False False"

@@ -9,7 +9,7 @@ pytest.importorskip("flax")
 
 import jax.numpy as jnp  # noqa: E402
 
-from lmclsvi import validation as v  # noqa: E402
+from lab import validation as v  # noqa: E402
 from pets.dynamics import Dynamics, DynamicsConfig, split_holdout  # noqa: E402
 from pets.termination import TERMINATIONS, termination_fn  # noqa: E402
 

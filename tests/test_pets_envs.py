@@ -151,7 +151,7 @@ def test_mountain_car_termination_rule_matches_the_env():
 
 @pytest.mark.parametrize("bad", [0.0, -0.1, 0.25, float("nan")])
 def test_sparse_threshold_out_of_range_is_one_line(bad):
-    from lmclsvi.validation import ConfigError
+    from lab.validation import ConfigError
     with pytest.raises(ConfigError, match=r"sparse_threshold must be in \(0.0, 0.2\]"):
         Env("SparseReacher-v5", 0, threshold=bad)
     with pytest.raises(ConfigError, match="applies only to the sparse-reward envs"):

@@ -10,7 +10,7 @@ pytest.importorskip("gymnasium")
 
 from pets import checkpoint  # noqa: E402
 from pets.train import checkpoint_path, make_config, run_id_of, train  # noqa: E402
-from lmclsvi.validation import ConfigError  # noqa: E402
+from lab.validation import ConfigError  # noqa: E402
 
 TINY = dict(env="MountainCarContinuous-v0", steps=240, learning_starts=80, eval_every=120,
             eval_episodes=1, log_every=40, hidden=(16, 16), batch_size=16, progress=False)

@@ -13,7 +13,7 @@ pytest.importorskip("flax")
 from pets.langevin import LangevinConfig, LangevinCritics, noisy_adam_step  # noqa: E402
 from pets.replay import Batch  # noqa: E402
 from pets.sac import SAC, SACConfig  # noqa: E402
-from lmclsvi.validation import ConfigError  # noqa: E402
+from lab.validation import ConfigError  # noqa: E402
 
 
 def _tree(key):

@@ -11,7 +11,7 @@ jax = pytest.importorskip("jax")
 pytest.importorskip("flax")
 pytest.importorskip("gymnasium")
 
-from lmclsvi import validation as v  # noqa: E402
+from lab import validation as v  # noqa: E402
 from pets.config import make_config  # noqa: E402
 from pets.dynamics import DynamicsConfig  # noqa: E402
 from pets.mbpo import MBPO, MBPOConfig, mix, model_capacity, n_real, rollout_length  # noqa: E402
@@ -197,7 +197,7 @@ def test_cli_has_every_mbpo_field_and_rejects_bad_values(capsys):
 def test_cli_preset_paper_is_applied():
     # "--preset paper" is the string "paper", not None (the theory side's none-word for
     # optional numbers); the preset's MBPO values reach the config.
-    from lmclsvi.validation import option_values
+    from lab.validation import option_values
     from pets.cli import build_parser
 
     args, _ = build_parser().parse_known_args(["train", "--agent", "mbpo", "--env",

@@ -15,7 +15,7 @@ sl = pytest.importorskip("scipy.linalg")
 import jax.numpy as jnp  # noqa: E402
 from hypothesis import given, strategies as st  # noqa: E402
 
-from lmclsvi import validation as v  # noqa: E402
+from lab import validation as v  # noqa: E402
 from pets.config import make_config, run_id_of  # noqa: E402
 from pets.d3p import (D3PSettings, Gains, backward_pass, d3p, derivatives,  # noqa: E402
                       line_search, rollout, step_sizes)

@@ -1,5 +1,5 @@
 """pets.precision: a run's numbers do not depend on jax_enable_x64 (bit for bit), nor on
-whether its programs came from the persistent compilation cache (``lmclsvi.jax_cache``).
+whether its programs came from the persistent compilation cache (``lab.jax_cache``).
 
 Each case trains a tiny run in two fresh processes, one with ``jax_enable_x64`` switched on
 first (what importing the theory side does), one without, and compares every number the

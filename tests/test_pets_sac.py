@@ -10,7 +10,7 @@ pytest.importorskip("optax")
 from pets.networks import tanh_gaussian_log_prob  # noqa: E402
 from pets.replay import Batch  # noqa: E402
 from pets.sac import SAC, SACConfig  # noqa: E402
-from lmclsvi.validation import ConfigError  # noqa: E402
+from lab.validation import ConfigError  # noqa: E402
 
 TINY = dict(hidden=(32, 32), batch_size=64)
 

@@ -8,7 +8,7 @@ pytest.importorskip("optax")
 
 from pets.thompson import (GMM, ThompsonConfig, adam_search, dbas_search,  # noqa: E402
                            epsilon_at, fit_gmm, gmm_sample, init_gmm)
-from lmclsvi.validation import ConfigError  # noqa: E402
+from lab.validation import ConfigError  # noqa: E402
 
 A_STAR = jnp.array([0.3, -0.5, 0.7])
 

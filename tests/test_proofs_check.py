@@ -11,7 +11,7 @@ import json
 import pytest
 
 import proofs_check as pc
-from lmclsvi.validation import UsageError
+from lab.validation import UsageError
 from proofs_check import claims, cli, lemmas
 from proofs_check.verdict import Verdict, probability_at_least, probability_at_most
 

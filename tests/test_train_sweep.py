@@ -253,7 +253,7 @@ def test_the_generic_executor_runs_every_chain_to_its_end_on_each_executor():
     function, so spawned processes and Ray workers can import it)."""
     import posixpath
 
-    from lmclsvi.executor import execute
+    from lab.executor import execute
     kinds = [("local", 1), ("local", 2)]
     try:
         import ray  # noqa: F401
@@ -453,7 +453,7 @@ def test_on_ray_a_chain_is_one_task_that_makes_its_own_next_jobs():
     pytest.importorskip("ray")
     import posixpath
 
-    from lmclsvi.executor import execute
+    from lab.executor import execute
     seen = []
 
     def on_result(job, result):          # the driver's view of the chain

@@ -1,0 +1,14 @@
+"""The experiment layer that both sides share: what turns a config into runs and results.
+
+* ``validation``: the one error family (``ConfigError``, ``InputError``, ``UsageError``), the
+  range checks and the command-line option generator that every config uses;
+* ``grid``: the generic half of sweep files (TOML in, grids counted before they are expanded);
+* ``executor``: jobs out to local worker processes or Ray, results back to one writer;
+* ``jax_cache``: JAX's persistent compilation cache for every process;
+* ``faults``: signals, interrupted writes, full disks: the failures that come from the machine.
+
+It imports neither side: ``lmclsvi`` (Algorithm 3 and the theory sweeps) and ``pets`` (the deep
+agents and their sweeps) import it, never each other's internals
+(``tests/test_float64.py`` checks the direction). It imports neither JAX nor numpy at module
+level, so the deep side does not get the theory side's float64.
+"""
