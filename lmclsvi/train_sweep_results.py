@@ -28,7 +28,7 @@ from typing import NamedTuple
 from .store import open_for_reading
 from lab.validation import UsageError
 
-__all__ = ["EvalRow", "COLUMNS", "train_sweeps", "curve_label", "evaluations"]
+__all__ = ["EvalRow", "COLUMNS", "train_sweeps", "curve_label", "evaluations", "run_configs"]
 
 
 class EvalRow(NamedTuple):
@@ -108,3 +108,15 @@ def evaluations(store: str | Path, sweep: str) -> list[EvalRow]:
                          f"(lmclsvi train-sweep FILE|PRESET --store {store})")
     rows.sort(key=lambda r: (r.study, r.env, r.label, r.seed, r.step))
     return rows
+
+
+def run_configs(store: str | Path, run_ids) -> dict[str, dict]:
+    """``{run_id: config dict}`` (the stored ``config_json``) of the given runs."""
+    import json
+
+    db = open_for_reading(store)
+    try:
+        return {rid: json.loads(cfg) for rid in sorted(set(run_ids)) for (cfg,) in db.execute(
+            "SELECT config_json FROM pets_runs WHERE run_id = ?", (rid,))}
+    finally:
+        db.close()

@@ -32,19 +32,32 @@ def register_figures(sub) -> None:
                         help="where the CSV of figure 7's curves goes (default: --out)")
     theory.set_defaults(run=cmd_figures_theory)
     deep = fsub.add_parser(
-        "deep", help="every figure of a deep-RL train-sweep (PNG and PDF)",
+        "deep", help="every figure of a deep-RL train-sweep (PNG and PDF) and its CSV",
         formatter_class=HelpFormatter,
-        description="Draw every figure of a `lmclsvi train-sweep` from the store: one per "
-                    "(study, environment), one curve per agent label, three panels (every "
-                    "seed; mean +- std; IQM with rliable's 95%% stratified-bootstrap CI over "
-                    "seeds), as OUT/SWEEP_STUDY_ENV.png and .pdf, and print each figure's "
-                    "final IQM table. Reads the store only (no file created or changed).")
-    deep.add_argument("--sweep", required=True, metavar="NAME",
-                      help="the train-sweep's name in the store (a preset's, e.g. "
-                           "fig2-reduced, or the TOML file's name)")
+        description="Draw every figure of a `lmclsvi train-sweep` from the store (--sweep): "
+                    "one per (study, environment), one curve per agent label, three panels "
+                    "(every seed; mean +- sample std; IQM with its 95%% bootstrap CI over "
+                    "seeds from 5 seeds on, else the per-seed range), headed by the env, "
+                    "steps, network size and seeds, as OUT/SWEEP_STUDY_ENV.png and .pdf with "
+                    "the figure's evaluations as SWEEP_STUDY_ENV.csv in --csv-dir; print each "
+                    "figure's final IQM table. Or re-plot one figure from such a CSV (--csv) "
+                    "with the sweep file whose runs made it (--sweep-file). Reads only.")
+    source = deep.add_mutually_exclusive_group(required=True)
+    source.add_argument("--sweep", metavar="NAME",
+                        help="the train-sweep's name in the store (a preset's, e.g. "
+                             "fig2-reduced, or the TOML file's name)")
+    source.add_argument("--csv", metavar="FILE",
+                        help="re-plot the figure of this CSV (needs --sweep-file)")
+    deep.add_argument("--sweep-file", metavar="TOML",
+                      help="with --csv: the sweep file (or preset name) whose runs the CSV holds")
     deep.add_argument("--store", default=str(DEFAULT_PATH),
                       help=f"the SQLite results store (default {DEFAULT_PATH})")
     deep.add_argument("--out", default="results/figures", help="figure directory")
+    deep.add_argument("--csv-dir", default=None,
+                      help="with --sweep: where each figure's CSV goes (default: --out)")
+    deep.add_argument("--solved-at", type=float, default=None, metavar="RETURN",
+                      help="a final return at or above which a seed counts as solving the "
+                           "task (adds the fraction of seeds that do to the table)")
     deep.set_defaults(run=cmd_figures_deep)
 
 
@@ -85,19 +98,43 @@ def cmd_figures_theory(args, extra) -> int:
 def cmd_figures_deep(args, extra) -> int:
     _no_extra(extra)
     output_dir("--out", args.out)
-    try:
-        import rliable  # noqa: F401  (the IQM and its bootstrap; extra 'deep')
-    except ImportError:
-        raise UsageError("lmclsvi figures deep needs rliable (the 'deep' extra): "
-                         "pip install 'lmclsvi[deep]'") from None
-    from .train_sweep import draw
+    from .train_sweep import draw, draw_csv
 
-    figures = draw(args.store, args.sweep, args.out)
+    if args.csv is not None:
+        if args.sweep_file is None:
+            raise UsageError("--csv needs --sweep-file, the sweep file whose runs it holds")
+        figures = draw_csv(args.csv, _sweep_file(args.sweep_file), args.out, args.solved_at)
+        source = args.csv
+    else:
+        if args.sweep_file is not None:
+            raise UsageError("--sweep-file goes with --csv; with --sweep the store has the "
+                             "runs' configs")
+        if args.csv_dir is not None:
+            output_dir("--csv-dir", args.csv_dir)
+        figures = draw(args.store, args.sweep, args.out, args.csv_dir, args.solved_at)
+        source = args.sweep
     for f in figures:
-        print(f"{args.sweep} / {f.study} / {f.env} ({f.runs} runs): {f.paths[0]}  "
-              f"(and {f.paths[1].name})")
+        print(f"{source} / {f.study} / {f.env} ({f.runs} runs): {f.paths[0]}  "
+              f"(and {f.paths[1].name}; data {f.csv})")
         print("\n".join(f.table))
     return 0
+
+
+def _sweep_file(name: str) -> Path:
+    """A sweep file path, or a preset's name (written to a temporary file)."""
+    path = Path(name)
+    if path.is_file():
+        return path
+    from pets.sweep_presets import PRESETS
+
+    if name not in PRESETS:
+        raise UsageError(f"--sweep-file: no file {name} and no preset of that name "
+                         f"(presets: {', '.join(PRESETS)})")
+    import tempfile
+
+    tmp = Path(tempfile.mkdtemp()) / f"{name}.toml"
+    tmp.write_text(PRESETS[name])
+    return tmp
 
 
 def cmd_demo(args, extra) -> int:

@@ -2,9 +2,10 @@
 
 For every environment in ``pets_runs``: the deterministic evaluation return (policy mean,
 ``eval_episodes`` episodes, table ``pets_evals``) against environment steps, one curve per
-agent (PETS-SAC split by action search, n and burn-in). Panels: every seed; mean ± std over
-seeds (the paper's protocol); interquartile mean with a 95% percentile-bootstrap CI over seeds
-(rliable's IQM and stratified bootstrap, as rliable recommends for few runs). Steps are those every seed of a curve has.
+agent (PETS-SAC split by action search, n and burn-in). Panels: every seed; mean ± sample
+std over seeds (the paper's protocol); interquartile mean with its 95% bootstrap CI over seeds
+from 5 seeds on, else with the per-seed range, named so (``paper_figures.deep_stats``). Steps
+are those every seed of a curve has.
 
     .venv/bin/python -m paper_figures.pets_learning_curves [--store PATH] [--out DIR] \
         [--name PREFIX] [--csv FILE]
@@ -16,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import warnings
 from collections import defaultdict
 from pathlib import Path
 
@@ -25,49 +25,10 @@ import numpy as np
 from lmclsvi.store import open_for_reading
 
 from .common import save
+from .deep_stats import bootstrap_ci, final, format_final, interval, iqm, sample_std
 
 __all__ = ["iqm", "bootstrap_ci", "label_of", "load_runs", "write_csv", "group_curves",
-           "load_curves", "plot", "summary", "main"]
-
-
-def iqm(scores: np.ndarray) -> np.ndarray:
-    """Interquartile mean over the runs axis of a ``(runs, T)`` array -> ``(T,)``.
-
-    rliable's ``metrics.aggregate_iqm`` (the 25% trimmed mean: ``floor(runs / 4)`` runs cut
-    at each end, ``scipy.stats.trim_mean``) applied to each column.
-    """
-    from rliable import metrics
-
-    x = np.asarray(scores, dtype=np.float64)
-    return np.array([metrics.aggregate_iqm(x[:, j]) for j in range(x.shape[1])])
-
-
-def bootstrap_ci(scores: np.ndarray, stat=iqm, n_boot: int = 2000, level: float = 0.95,
-                 seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Percentile CI of ``stat`` by rliable's stratified bootstrap over the runs of a
-    ``(runs, T)`` array (``rly.get_interval_estimates``, one task).
-
-    Runs are resampled with replacement, the same resample for every column, so the CI of
-    a curve keeps its step-to-step correlation. ``stat`` maps ``(runs, T) -> (T,)``.
-    Returns (lower, upper), each ``(T,)``.
-    """
-    from rliable import library as rly
-
-    x = np.asarray(scores, dtype=np.float64)[:, None, :]  # (runs, tasks = 1, T)
-    # rliable 1.2's StratifiedBootstrap draws its resamples with the global np.random.choice,
-    # not with the random_state it is given: without seeding that, two calls differ. The
-    # global state is seeded here and put back, so the CI is a function of ``seed`` alone.
-    saved = np.random.get_state()
-    np.random.seed(seed)
-    try:
-        with warnings.catch_warnings():   # rliable passes arch the RandomState it deprecates
-            warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
-            _, cis = rly.get_interval_estimates(
-                {"curve": x}, lambda s: np.asarray(stat(s[:, 0, :])), reps=n_boot,
-                confidence_interval_size=level, random_state=np.random.RandomState(seed))
-    finally:
-        np.random.set_state(saved)
-    return cis["curve"][0], cis["curve"][1]
+           "load_curves", "plot", "describe", "summary", "main"]
 
 
 def label_of(agent: str, config: dict) -> str:
@@ -141,55 +102,77 @@ def load_curves(store: str | Path) -> dict[str, dict[str, tuple[np.ndarray, np.n
 
 
 def plot(env: str, curves: dict, out_dir: Path, name: str = "pets_learning_curves",
-         note: str = "") -> list[Path]:
+         note: str = "", exact: bool = False) -> list[Path]:
     """Three panels of ``curves`` ``{label: (steps (T,), returns (runs, T))}`` on ``env``:
-    every seed, mean ± std, IQM with its 95% stratified-bootstrap CI; written as
-    OUT_DIR/NAME_ENV.png and .pdf (paths returned, PNG first). ``note`` is the figure's
-    heading above the panels."""
+    every seed, mean ± sample std, IQM with its interval (``deep_stats.interval``: a 95% CI
+    from 5 seeds on, else the per-seed range); written as OUT_DIR/NAME_ENV.png and .pdf
+    (paths returned, PNG first), or OUT_DIR/NAME.png and .pdf with ``exact``. ``note`` is the
+    figure's heading above the panels (the budget, network and seeds of the runs,
+    ``describe``)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, (seeds, left, right) = plt.subplots(1, 3, figsize=(14, 3.9), sharey=True)
+    kinds = set()
     for label, (steps, returns) in sorted(curves.items()):
         n = returns.shape[0]
-        mean, std = returns.mean(0), returns.std(0)
+        mean, std = returns.mean(0), sample_std(returns)
         line, = left.plot(steps, mean, label=f"{label} ({n} seeds)")
         color = line.get_color()
         for r in returns:
             seeds.plot(steps, r, color=color, alpha=0.5, lw=0.9)
         left.fill_between(steps, mean - std, mean + std, alpha=0.2, color=color)
-        lo, hi = bootstrap_ci(returns)
-        right.plot(steps, iqm(returns), color=color, label=label)
+        kind, lo, hi = interval(returns)
+        kinds.add(kind)
+        right.plot(steps, iqm(returns), color=color, label=f"{label}: {kind}")
         right.fill_between(steps, lo, hi, alpha=0.2, color=color)
     seeds.set_title(f"{env}: every seed")
     if note:                  # above the panels, apart from the title (long notes fit there)
         fig.suptitle(note, fontsize=10)
-    left.set_title("mean ± std over seeds")
-    right.set_title("IQM, 95% stratified-bootstrap CI")
+    left.set_title("mean ± sample std (ddof 1) over seeds")
+    right.set_title("IQM, band: " + " / ".join(sorted(kinds)) if kinds else "IQM")
     for ax in (seeds, left, right):
         ax.set_xlabel("environment steps")
         ax.grid(alpha=0.3)
     seeds.set_ylabel("evaluation return (policy mean)")
     left.legend(fontsize=7)
+    if len(kinds) > 1:        # some curves with a CI, some with a range: say which is which
+        right.legend(fontsize=6)
     fig.tight_layout()
-    paths = save(fig, out_dir, f"{name}_{env}", dpi=150)
+    paths = save(fig, out_dir, name if exact else f"{name}_{env}", dpi=150)
     plt.close(fig)
     return paths
 
 
-def summary(curves: dict) -> list[str]:
-    """Markdown rows: per curve, the last common step's IQM [95% CI], mean and every seed's
-    return, and the mean over the curve's evaluations (area under the curve / steps)."""
-    rows = ["| curve | seeds | step | IQM [95% CI] | mean | per seed | mean over evaluations |",
-            "|---|---|---|---|---|---|---|"]
+def describe(env: str, configs: list[dict]) -> str:
+    """The budget part of a figure's heading: ``ENV, STEPS steps, HIDDEN networks`` of its
+    runs' configs (``config_json`` dicts); a value that differs between runs is listed."""
+    def values(get):
+        return "/".join(sorted({get(c) for c in configs}))
+
+    # A config without the field (a hand-made store) shows "?", never a wrong number.
+    hidden = values(lambda c: "x".join(map(str, c.get("sac", {}).get("hidden", "?"))))
+    steps = values(lambda c: f"{c['steps']:,}" if "steps" in c else "?")
+    return f"{env}, {steps} steps, {hidden} networks"
+
+
+def summary(curves: dict, solved_at: float | None = None) -> list[str]:
+    """Markdown rows: per curve, the last common step's IQM with its interval (95% CI from 5
+    seeds on, else the per-seed range, ``deep_stats.final``), the mean, every seed's return,
+    the fraction of seeds at or above ``solved_at`` (when given) and the mean over the
+    curve's evaluations (area under the curve / steps)."""
+    solved = "| solved " if solved_at is not None else ""
+    rows = [f"| curve | seeds | step | IQM [interval] | mean | per seed {solved}"
+            f"| mean over evaluations |",
+            "|---|---|---|---|---|---|" + ("---|" if solved else "") + "---|"]
     for label, (steps, returns) in sorted(curves.items()):
-        lo, hi = bootstrap_ci(returns[:, -1:])
-        auc = returns.mean(1)
-        rows.append(f"| {label} | {returns.shape[0]} | {steps[-1]} | {iqm(returns[:, -1:])[0]:.1f} "
-                    f"[{lo[0]:.1f}, {hi[0]:.1f}] | {returns[:, -1].mean():.1f} | "
-                    f"{' / '.join(f'{r:.0f}' for r in returns[:, -1])} | {auc.mean():.1f} |")
+        f = final(steps, returns, solved_at)
+        share = f"| {f.solved:.0%} " if solved else ""
+        rows.append(f"| {label} | {f.runs} | {f.step} | {format_final(f)} | {f.mean:.1f} | "
+                    f"{' / '.join(f'{r:.0f}' for r in f.per_seed)} {share}| "
+                    f"{returns.mean(1).mean():.1f} |")
     return rows
 
 

@@ -40,10 +40,12 @@ def test_bootstrap_ci_is_a_function_of_its_seed_and_leaves_the_global_generator_
     x = np.random.default_rng(3).normal(size=(5, 4))
     np.random.seed(123)
     before = np.random.get_state()[1].copy()
-    a, b = bootstrap_ci(x, seed=7), bootstrap_ci(x, seed=7)
+    a, b = bootstrap_ci(x, seed=7, n_boot=100), bootstrap_ci(x, seed=7, n_boot=100)
     np.testing.assert_array_equal(a[0], b[0])
     np.testing.assert_array_equal(a[1], b[1])
-    c = bootstrap_ci(x, seed=8)                           # another seed: other resamples
+    # Another seed: other resamples (at 100 of them; at the default 10,000 the endpoints of
+    # 5 runs' IQM are stable, which is what the default is for).
+    c = bootstrap_ci(x, seed=8, n_boot=100)
     assert not (np.array_equal(a[0], c[0]) and np.array_equal(a[1], c[1]))
     np.testing.assert_array_equal(np.random.get_state()[1], before)
 
@@ -106,9 +108,16 @@ def test_train_sweep_figures_are_one_per_study_and_env_with_the_sweeps_labels(tm
         plc.save = real_save
     assert sorted((f.study, f.env, f.runs) for f in figures) == [
         ("n", "Ant-v5", 1), ("tasks", "Ant-v5", 1), ("tasks", "Hopper-v5", 2)]
-    assert sorted(titles) == [("Ant-v5: every seed", "train-sweep f, study n"),
-                              ("Ant-v5: every seed", "train-sweep f, study tasks"),
-                              ("Hopper-v5: every seed", "train-sweep f, study tasks")]
+    # The heading names the budget and the seeds; "?" where the stored config lacks a field
+    # (these hand-made runs store {}), never a made-up number.
+    assert sorted(titles) == [
+        ("Ant-v5: every seed", "Ant-v5, ? steps, ? networks, 1 seed per curve "
+                               "(train-sweep f, study n)"),
+        ("Ant-v5: every seed", "Ant-v5, ? steps, ? networks, 1 seed per curve "
+                               "(train-sweep f, study tasks)"),
+        ("Hopper-v5: every seed", "Hopper-v5, ? steps, ? networks, 2 seeds per curve "
+                                  "(train-sweep f, study tasks)")]
+    assert hopper_csv_rows(figures) == 4  # 2 runs x evaluations 1000, 2000 (within budget)
     hopper = next(f for f in figures if f.env == "Hopper-v5")
     assert hopper.paths[0].name == "f_tasks_Hopper-v5.png" and hopper.paths[1].exists()
     assert any(r.startswith("| SAC | 2 | 2000 | 2.5 [") for r in hopper.table)  # 2.0, 3.0
@@ -118,6 +127,13 @@ def test_train_sweep_figures_are_one_per_study_and_env_with_the_sweeps_labels(tm
                          ("t:A[a=1,env=X,hidden=64,64]", "A[a=1,hidden=64,64]"),
                          ("t:A[a=1,env=X]", "A[a=1]"), ("t:A[env=Y]", "A[env=Y]"), ("A", "A")]:
         assert curve_label(stored, "t", "X") == want
+
+
+def hopper_csv_rows(figures) -> int:
+    """Rows of the Hopper figure's CSV (written beside the figure), header excluded."""
+    hopper = next(f for f in figures if f.env == "Hopper-v5")
+    assert hopper.csv.name == "f_tasks_Hopper-v5.csv"
+    return len(list(csv.reader(open(hopper.csv)))) - 1
 
 
 def _diversity_store(path, runs):
