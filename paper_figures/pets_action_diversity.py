@@ -4,7 +4,8 @@ For each run recorded by ``python -m pets.diversity``: the standard deviation of
 Hopper torso height across the rollouts (all from one start state) at each step, over the
 rollouts not yet terminated. Runs are grouped into curves by agent (``label_of``: POMP,
 GB-PETS-POMP (adam, n=10), ...); each curve is the mean over its seeds of the per-step std,
-with a 95% percentile-bootstrap CI over seeds and every seed as a thin line. PETS curves
+with a 95% bootstrap CI over seeds from 5 seeds on and the per-seed range below
+(``deep_stats``), and every seed as a thin line. PETS curves
 (PETS-SAC, PETS-MBPO, PETS-POMP) in red shades, their base agents (SAC, MBPO, POMP) in blue,
 as in the paper (whose Figure 4 compares PETS-POMP against POMP).
 
@@ -12,8 +13,9 @@ as in the paper (whose Figure 4 compares PETS-POMP against POMP).
         [--name NAME] [--note TEXT] [--csv FILE]
 
 Writes OUT/NAME.png and .pdf (NAME defaults to pets_action_diversity); ``--note`` is added
-to the title (e.g. the budget the runs trained for); ``--csv`` also writes every recorded
-height (label, run, seed, rollout, step) as CSV. Prints one summary row per curve.
+to the title (the env, budget, network and seeds the runs trained with); ``--csv`` also writes
+every recorded height (label, run, seed, rollout, step) as CSV, and ``--from-csv FILE`` draws
+the figure from such a CSV instead of the store. Prints one summary row per curve.
 """
 from __future__ import annotations
 
@@ -27,10 +29,11 @@ import numpy as np
 from lmclsvi.store import open_for_reading
 
 from .common import save
-from .pets_learning_curves import bootstrap_ci, label_of
+from .deep_stats import MIN_SEEDS_FOR_CI, bootstrap_ci
+from .pets_learning_curves import label_of
 
-__all__ = ["DiversityRun", "load", "height_std", "curves", "write_csv", "summary", "plot",
-           "main"]
+__all__ = ["DiversityRun", "load", "load_csv", "height_std", "curves", "write_csv",
+           "mean_interval", "summary", "plot", "main"]
 
 
 class DiversityRun(NamedTuple):
@@ -59,6 +62,25 @@ def load(store: str | Path) -> dict[str, DiversityRun]:
         else:
             out[run_id] = DiversityRun(label_of(run[0], json.loads(run[2])), run[0], run[1], h)
     db.close()
+    return out
+
+
+def load_csv(path: str | Path) -> dict[str, DiversityRun]:
+    """``{run_id: DiversityRun}`` from a ``write_csv`` file (the store's rows, re-read)."""
+    import csv
+
+    cells: dict = {}
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            run = cells.setdefault(r["run_id"], (r["label"], r["agent"], int(r["seed"]), {}))
+            run[3][int(r["rollout"]), int(r["step"])] = float(r["height"]) if r["height"] \
+                else np.nan
+    out = {}
+    for run_id, (label, agent, seed, values) in cells.items():
+        idx = np.array(list(values), dtype=int)
+        h = np.full(tuple(idx.max(0) + 1), np.nan)
+        h[idx[:, 0], idx[:, 1]] = list(values.values())
+        out[run_id] = DiversityRun(label, agent, seed, h)
     return out
 
 
@@ -113,19 +135,30 @@ def mean_over_seeds(stds: np.ndarray) -> np.ndarray:
     return stds.mean(0)
 
 
+def mean_interval(stds: np.ndarray) -> tuple[str, np.ndarray, np.ndarray]:
+    """The interval around the mean over seeds of ``(seeds, T)``: ``("95% CI", lo, hi)`` from
+    ``MIN_SEEDS_FOR_CI`` seeds on (bootstrap of the mean), else ``("per-seed range", min,
+    max)``."""
+    if stds.shape[0] >= MIN_SEEDS_FOR_CI:
+        lo, hi = bootstrap_ci(stds, stat=mean_over_seeds)
+        return "95% CI", lo, hi
+    return "per-seed range", stds.min(0), stds.max(0)
+
+
 def summary(cs: dict) -> list[str]:
     """Markdown rows per curve: the per-step std averaged over the steps, as the mean over
-    seeds [95% bootstrap CI over seeds] and per seed, and the same at the last step."""
-    rows = ["| curve | seeds | mean over steps: mean [95% CI] | per seed | last step | "
-            "at last step: mean [95% CI] | per seed |", "|---|---|---|---|---|---|---|"]
+    seeds [interval over seeds: 95% CI from 5 seeds on, else the per-seed range] and per
+    seed, and the same at the last step."""
+    rows = ["| curve | seeds | mean over steps: mean [interval] | per seed | last step | "
+            "at last step: mean [interval] | per seed |", "|---|---|---|---|---|---|---|"]
     for label, (steps, stds, seeds) in sorted(cs.items()):
         avg = stds.mean(1, keepdims=True)                     # (seeds, 1)
-        lo, hi = bootstrap_ci(avg, stat=mean_over_seeds)
-        llo, lhi = bootstrap_ci(stds[:, -1:], stat=mean_over_seeds)
+        kind, lo, hi = mean_interval(avg)
+        _, llo, lhi = mean_interval(stds[:, -1:])
         rows.append(
-            f"| {label} | {len(seeds)} | {avg.mean():.4f} [{lo[0]:.4f}, {hi[0]:.4f}] | "
-            f"{' / '.join(f'{x:.4f}' for x in avg[:, 0])} | {steps[-1]} | "
-            f"{stds[:, -1].mean():.4f} [{llo[0]:.4f}, {lhi[0]:.4f}] | "
+            f"| {label} | {len(seeds)} | {avg.mean():.4f} [{lo[0]:.4f}, {hi[0]:.4f}] "
+            f"({kind}) | {' / '.join(f'{x:.4f}' for x in avg[:, 0])} | {steps[-1]} | "
+            f"{stds[:, -1].mean():.4f} [{llo[0]:.4f}, {lhi[0]:.4f}] ({kind}) | "
             f"{' / '.join(f'{x:.4f}' for x in stds[:, -1])} |")
     return rows
 
@@ -147,6 +180,7 @@ def plot(data: dict[str, DiversityRun], out_dir: Path, name: str = "pets_action_
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
     cs = curves(data)
     n_red = n_blue = 0
+    kinds = set()
     for label, (steps, stds, seeds) in sorted(cs.items()):
         red = _colour(label, 0) == "tab:red"
         colour = _colour(label, n_red if red else n_blue)
@@ -157,13 +191,15 @@ def plot(data: dict[str, DiversityRun], out_dir: Path, name: str = "pets_action_
         ax.plot(steps, mean, color=colour, lw=2,
                 label=f"{label}: mean of {len(seeds)} seed{'s' * (len(seeds) > 1)}")
         if len(seeds) > 1:
-            lo, hi = bootstrap_ci(stds, stat=mean_over_seeds)
+            kind, lo, hi = mean_interval(stds)
+            kinds.add(kind)
             ax.fill_between(steps, lo, hi, color=colour, alpha=0.2, lw=0)
     n_rollouts = next(iter(data.values())).heights.shape[0]
     ax.set_xlabel("step")
     ax.set_ylabel("std of torso height (m)")
     ax.set_title(f"Action diversity: {n_rollouts} rollouts from one Hopper state per run\n"
-                 "thin lines: each seed; band: 95% bootstrap CI over seeds"
+                 "thin lines: each seed; band: " + (" / ".join(sorted(kinds)) or "none")
+                 + " over seeds"
                  + (f"\n{note}" if note else ""), fontsize=8)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
@@ -180,8 +216,9 @@ def main(argv=None) -> int:
     p.add_argument("--name", default="pets_action_diversity", help="file name (no suffix)")
     p.add_argument("--note", default="", help="added to the title")
     p.add_argument("--csv", default=None, help="also write every recorded height to this CSV")
+    p.add_argument("--from-csv", default=None, help="draw from this CSV instead of the store")
     args = p.parse_args(argv)
-    data = load(args.store)
+    data = load_csv(args.from_csv) if args.from_csv else load(args.store)
     if not data:
         print("no pets_diversity rows in the store: run `python -m pets.diversity` first")
         return 1
