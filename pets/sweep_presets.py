@@ -241,18 +241,24 @@ FIG6_REDUCED = FIG3_REDUCED.replace('"fig3-reduced"', '"fig6-reduced"').replace(
 # Exploration: tasks where an agent that stops exploring never sees the reward (pets.envs).
 # SAC's entropy, PETS-SAC's Thompson actions (Adam and DBAS searches) and the ε-uniform control
 # (eps-sac: a uniform random action with the same probability ε = 0.4 as PETS-SAC's Thompson
-# action) at SAC's defaults with 64x64 networks; 40k steps (40 episodes of 999 steps) keeps
-# the 40 runs near 1.5 hours on 2 cores with 2 workers.
+# action) at SAC's defaults with 64x64 networks, 10 seeds each. MountainCar at 40k steps (40
+# episodes of 999 steps): the flag is +100 behind a hill that only a push sustained over
+# many steps climbs; SparseReacher at 20k steps (400 episodes of 50): a reward a random arm
+# finds now and then, which the agent must learn to reach again. DBAS draws M = 200 samples for
+# 5 iterations, not Algorithm 2's 1000 for 15: these tasks have 1 and 2 action dimensions, not
+# MuJoCo's 3-17, and the full search made DBAS the study's bottleneck. About 2 hours on 2 cores
+# with 2 workers for the 80 runs.
 _EXPLORATION_AGENTS = """agents = [
   { agent = "sac", label = "SAC" },
   { agent = "eps-sac", label = "eps-uniform SAC" },
   { agent = "pets-sac", action_search = "adam", label = "PETS-SAC (Adam)" },
-  { agent = "pets-sac", action_search = "dbas", label = "PETS-SAC (DBAS)" },
+  { agent = "pets-sac", action_search = "dbas", dbas_samples = 200, dbas_iterations = 5,
+    label = "PETS-SAC (DBAS)" },
 ]"""
 
 EXPLORATION = f"""
 name = "exploration"
-description = "Exploration: SAC, eps-uniform SAC, PETS-SAC (Adam, DBAS) on MountainCarContinuous-v0, 40k steps, 64x64, 10 seeds"
+description = "Exploration: SAC, eps-uniform SAC, PETS-SAC (Adam, DBAS) on MountainCarContinuous-v0 (40k steps) and SparseReacher-v5 (20k steps), 64x64, 10 seeds"
 seeds = 10
 steps = 40000
 learning_starts = 1000
@@ -265,6 +271,13 @@ checkpoint_every = 5000
 [[study]]
 name = "MountainCar"
 env = "MountainCarContinuous-v0"
+{_EXPLORATION_AGENTS}
+
+[[study]]
+name = "SparseReacher"
+env = "SparseReacher-v5"
+steps = 20000
+eval_every = 1000
 {_EXPLORATION_AGENTS}
 """
 
