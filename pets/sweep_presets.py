@@ -252,8 +252,7 @@ _EXPLORATION_AGENTS = """agents = [
   { agent = "sac", label = "SAC" },
   { agent = "eps-sac", label = "eps-uniform SAC" },
   { agent = "pets-sac", action_search = "adam", label = "PETS-SAC (Adam)" },
-  { agent = "pets-sac", action_search = "dbas", dbas_samples = 200, dbas_iterations = 5,
-    label = "PETS-SAC (DBAS)" },
+  { agent = "pets-sac", action_search = "dbas", dbas_samples = 200, dbas_iterations = 5, label = "PETS-SAC (DBAS)" },
 ]"""
 
 EXPLORATION = f"""
