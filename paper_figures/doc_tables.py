@@ -1,0 +1,94 @@
+"""The deep-RL tables of the docs, computed from the committed CSVs, so no printed number can
+drift from its data.
+
+A table in a Markdown file is a block between two comments; the first names its source::
+
+    <!-- table: learning docs/results/pets_fig2_reduced_InvertedPendulum-v5.csv -->
+    | curve | seeds | step | IQM [interval] | ... |
+    <!-- end table -->
+
+Kinds: ``learning`` (``pets_learning_curves.summary``: final IQM with its interval, mean,
+per-seed finals, and with ``solved-at=RETURN`` the fraction of seeds that solve) of a CSV with
+one figure's evaluation rows (``env=ENV`` picks one env of a CSV with several); ``diversity``
+(``pets_action_diversity.summary``) of an action-diversity CSV.
+
+    python -m paper_figures.doc_tables README.md docs/deep-rl.md           # check: exit 1 if stale
+    python -m paper_figures.doc_tables --write README.md docs/deep-rl.md   # rewrite the blocks
+
+``tests/test_doc_tables.py`` runs the check on the README and docs/deep-rl.md.
+"""
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+__all__ = ["BLOCK", "table", "render", "main"]
+
+BLOCK = re.compile(r"(<!-- table: (?P<spec>[^>]*?) -->\n)(?P<body>.*?)(<!-- end table -->)",
+                   re.S)
+
+
+def _options(words: list[str]) -> dict[str, str]:
+    opts = {}
+    for w in words:
+        key, sep, value = w.partition("=")
+        if not sep:
+            raise ValueError(f"table option {w!r} is not KEY=VALUE")
+        opts[key] = value
+    return opts
+
+
+def table(spec: str, root: Path) -> list[str]:
+    """The Markdown rows of one block's ``spec`` (``KIND CSV [KEY=VALUE ...]``), its CSV read
+    relative to ``root``."""
+    kind, csv_path, *rest = spec.split()
+    opts = _options(rest)
+    path = root / csv_path
+    if kind == "diversity":
+        from . import pets_action_diversity as div
+
+        return div.summary(div.curves(div.load_csv(path)))
+    if kind != "learning":
+        raise ValueError(f"table kind must be learning or diversity, got {kind!r}")
+    from .pets_learning_curves import group_curves, summary
+    from .train_sweep import read_csv
+
+    rows = [r for r in read_csv(path) if opts.get("env") in (None, r["env"])]
+    figures = group_curves(((r.get("study"), r["env"]), r["label"], r["run_id"],
+                            int(r["step"]), float(r["mean_return"])) for r in rows)
+    if len(figures) != 1:
+        raise ValueError(f"{csv_path} holds {len(figures)} figures; pick one with env=ENV")
+    solved = float(opts["solved-at"]) if "solved-at" in opts else None
+    return summary(next(iter(figures.values())), solved)
+
+
+def render(text: str, root: Path) -> str:
+    """``text`` with every table block's body recomputed from its CSV."""
+    return BLOCK.sub(lambda m: m.group(1) + "\n".join(table(m.group("spec"), root)) + "\n"
+                     + m.group(4), text)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("files", nargs="+", type=Path)
+    p.add_argument("--write", action="store_true", help="rewrite stale blocks in place")
+    p.add_argument("--root", type=Path, default=Path("."),
+                   help="where the blocks' CSV paths start (default: the current directory)")
+    args = p.parse_args(argv)
+    stale = []
+    for f in args.files:
+        text = f.read_text()
+        new = render(text, args.root)
+        if new != text:
+            stale.append(f)
+            if args.write:
+                f.write_text(new)
+    for f in stale:
+        print(f"{f}: {'rewritten' if args.write else 'stale (rerun with --write)'}")
+    return 0 if args.write or not stale else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,37 @@
+"""Every deep-RL table printed in the README and docs/deep-rl.md is what its committed CSV gives
+(paper_figures.doc_tables recomputes each block), so a number cannot drift from its data."""
+from pathlib import Path
+
+import pytest
+
+from paper_figures import doc_tables
+
+ROOT = Path(__file__).resolve().parent.parent
+DOCS = ["README.md", "docs/deep-rl.md"]
+
+
+@pytest.mark.parametrize("doc", DOCS)
+def test_every_table_block_equals_its_csv(doc):
+    text = (ROOT / doc).read_text()
+    assert doc_tables.render(text, ROOT) == text, (
+        f"{doc} has a stale table: python -m paper_figures.doc_tables --write {doc}")
+
+
+def test_the_docs_print_every_committed_deep_csv():
+    """Each deep CSV with evaluation or diversity rows is shown as a table somewhere."""
+    shown = {m.group("spec").split()[1] for doc in DOCS
+             for m in doc_tables.BLOCK.finditer((ROOT / doc).read_text())}
+    deep = {f"docs/results/{p.name}" for p in (ROOT / "docs/results").glob("*.csv")
+            if p.name.startswith(("pets_fig", "mbpo_fig", "pomp_fig", "train_sweep_",
+                                  "exploration"))}
+    assert deep <= shown, sorted(deep - shown)
+
+
+def test_a_changed_number_is_caught():
+    """Negative control: one digit changed in a table row makes the block stale."""
+    text = (ROOT / "docs/deep-rl.md").read_text()
+    m = next(doc_tables.BLOCK.finditer(text))
+    body = m.group("body")
+    row = body.splitlines()[2]
+    tampered = text.replace(row, row.replace(" | ", " | 9", 1), 1)
+    assert doc_tables.render(tampered, ROOT) != tampered
