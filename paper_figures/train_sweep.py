@@ -45,8 +45,8 @@ def _heading(sweep: str, study: str, env: str, configs: list[dict], curves: dict
     seeds = sorted({returns.shape[0] for _, returns in curves.values()})
     n = str(seeds[0]) if len(seeds) == 1 else f"{seeds[0]}-{seeds[-1]}"
     plural = "" if n == "1" else "s"
-    return (f"{describe(env, configs)}, {n} seed{plural} per curve (train-sweep {sweep}, "
-            f"study {study})")
+    where = f"sweep {sweep}" if study == sweep else f"train-sweep {sweep}, study {study}"
+    return f"{describe(env, configs)}, {n} seed{plural} per curve ({where})"
 
 
 def _write_csv(rows, path: Path) -> Path:
@@ -115,7 +115,7 @@ def draw_csv(csv_path: str | Path, sweep_file: str | Path, out: str | Path,
     if missing:
         raise UsageError(f"--sweep-file: {sweep_file} does not make run {missing[0]} of "
                          f"{csv_path} ({len(missing)} of its runs are not the file's)")
-    study = lambda r: r.get("study") or Path(csv_path).stem  # noqa: E731
+    study = lambda r: r.get("study") or sweep.name  # noqa: E731  (older CSVs: one figure)
     curves_by = group_curves(((study(r), r["env"]), r["label"], r["run_id"], int(r["step"]),
                               float(r["mean_return"])) for r in rows)
     figures = []
