@@ -8,7 +8,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-dev
 EXAMPLE := examples/user_families
 
-.PHONY: demo test test-slow clean
+.PHONY: demo test test-slow figures-deep clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,10 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2
+
+# Every committed deep-RL figure, redrawn from its CSV and sweep file (docs/results).
+figures-deep: $(STAMP)
+	$(BIN)/python -m paper_figures.committed
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow

@@ -35,3 +35,14 @@ def test_a_changed_number_is_caught():
     row = body.splitlines()[2]
     tampered = text.replace(row, row.replace(" | ", " | 9", 1), 1)
     assert doc_tables.render(tampered, ROOT) != tampered
+
+
+def test_every_deep_figure_has_its_csv_and_sweep_file():
+    """docs/figures/STEM.png of the deep side <-> docs/results/STEM.csv and sweeps/STEM.toml."""
+    from paper_figures.committed import stems
+
+    theory = {"chains", "exponents", "pl_vs_multimodal", "regret_per_episode", "regret_vs_T",
+              "testbed_exponents", "testbed_regret", "tstar_ablation"}
+    figures = {p.stem for p in (ROOT / "docs/figures").glob("*.png")} - theory
+    assert figures == set(stems()), sorted(figures ^ set(stems()))
+
