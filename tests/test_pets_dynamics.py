@@ -143,7 +143,13 @@ _EDGES = {
     "InvertedPendulum": [(1, (-0.2, 0.2))],
     "InvertedDoublePendulum": [(1, (-0.6, 0.6))],
     "HalfCheetah": [],
+    # Random actions never reach MountainCar's flag and Reacher never terminates: their rules
+    # are checked on the terminating side by tests/test_pets_envs.py (a bang-bang controller).
+    "MountainCarContinuous": [],
+    "SparseReacher": [],
 }
+# The Gymnasium id behind a rule's name (the MuJoCo tasks are NAME-v5).
+_GYM_IDS = {"MountainCarContinuous": "MountainCarContinuous-v0", "SparseReacher": "Reacher-v5"}
 
 
 def _within_rounding_of_a_threshold(fn, obs, rel=1e-5):
@@ -157,9 +163,9 @@ def _within_rounding_of_a_threshold(fn, obs, rel=1e-5):
 
 @pytest.mark.parametrize("name", sorted(TERMINATIONS))
 def test_termination_agrees_with_env(name):
-    env = gym.make(f"{name}-v5")
+    env = gym.make(_GYM_IDS.get(name, f"{name}-v5"))
     rng = np.random.default_rng(0)
-    fn = termination_fn(f"{name}-v5")
+    fn = termination_fn(f"{name}-v5")           # the rule by its own name
     obs_list, flags = [], []
     env.reset(seed=0)
     env.action_space.seed(0)                        # the same actions in every run
@@ -189,5 +195,5 @@ def test_termination_agrees_with_env(name):
     near = _within_rounding_of_a_threshold(fn, obs)
     assert near.mean() < 0.01
     np.testing.assert_array_equal(pred[~near], flags[~near])
-    if name != "HalfCheetah":
+    if _EDGES[name]:                     # a rule that can fire under these states
         assert 0 < flags.sum() < len(flags)  # both sides were visited: the test can fail
