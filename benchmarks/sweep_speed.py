@@ -43,7 +43,7 @@ SWEEP = r"""
 import sys, time
 from pathlib import Path
 from lmclsvi.sweepfile import load
-from lmclsvi.store import Store
+from lmclsvi.results import Store
 from lmclsvi.sweep import run_sweep
 sweep = load(Path(sys.argv[1]).read_text())
 start = time.perf_counter()
@@ -73,7 +73,7 @@ def timed_sweep(code_root: Path, sweep_file: Path, store: Path, workers: int, ca
 
 
 def store_overhead(path: Path) -> str:
-    from lmclsvi.store import Store
+    from lmclsvi.results import Store
     with Store(path) as store:
         runs = store.runs()
     run_seconds = sum(r.seconds for r in runs)

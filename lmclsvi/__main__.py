@@ -1,6 +1,6 @@
 """``python -m lmclsvi ...`` is the ``lmclsvi`` command."""
 import sys
 
-from .cli import main
+from lab.cli import main
 
 sys.exit(main())

@@ -48,7 +48,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from .store import RunRecord
+from .results import RunRecord
 
 THEOREM_EXPONENT = {"T": 0.5, "d": 1.5, "H": 2.0}
 LOWER_BOUND_EXPONENT = {"T": 0.5, "d": 1.0, "H": 1.5}     # Omega(d H sqrt(T)), T = K H

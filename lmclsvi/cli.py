@@ -1,44 +1,27 @@
-"""The ``lmclsvi`` command line.
+"""The theory side's commands of ``lmclsvi`` (the program's ``main`` is ``lab.cli``'s):
 
-    lmclsvi mdp list                                   the families and their parameters
-    lmclsvi mdp describe NAME [--seed N] [--PARAM V]   plan one instance and summarise it
-    lmclsvi mdp check NAME [--PARAM V] [--examples N | --seconds S]
-                                                       property-test the family's claims
+    lmclsvi mdp list|describe|check      the families, one instance, their claims
     lmclsvi run --family NAME --agent NAME[,NAME] --episodes K --seeds N [options]
-                                                       run agents, print a regret table, plot
-    lmclsvi sweep PRESET_OR_FILE [--store PATH] [--executor local|ray] [--workers N]
-    lmclsvi results ls|show|export, lmclsvi report   (export --train-sweep NAME: deep-RL curves)
-and the subcommands other packages register (``lmclsvi --help`` lists them), e.g.
-    lmclsvi check        Appendix C, claim by claim (proofs_check)
-    lmclsvi train        deep-RL SAC / PETS-SAC on Gymnasium MuJoCo (pets, extra 'deep')
-    lmclsvi train-sweep  deep-RL studies (TOML or figure presets), resumable, local or Ray (pets)
-    lmclsvi figures      figures from the store; lmclsvi demo: what ``make demo`` runs
-                         (paper_figures)
+                                         run agents, print a regret table, plot
 
+``register_mdp`` and ``register_run`` add them (entry points ``mdp`` and ``run`` of
+``lmclsvi.commands``); the sweep and results commands are ``lmclsvi.cli_sweep``'s.
 Bad input exits with status 2 and one line naming the field and its allowed range.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import os
 import sys
-from importlib import metadata
 from pathlib import Path
 
 import synthetic_mdps as sm
 from synthetic_mdps.core import resolve_params
 from synthetic_mdps.summary import format_rows, summarize
 
-from . import cli_sweep
-from lab import faults
 from lab import validation as v
-from lab.validation import NONE_WORDS, HelpFormatter, InputError, Parser, UsageError, \
-    add_options, option_values
+from lab.validation import NONE_WORDS, HelpFormatter, UsageError, add_options, option_values
 
-# Other packages add subcommands through this entry-point group: ``name = "pkg.mod:register"``
-# in their pyproject.toml, where ``register(subparsers)`` adds the subcommand ``name``.
-COMMANDS_GROUP = "lmclsvi.commands"
 # ``lmclsvi run``: family parameters carry this prefix (``--mdp-n-states 10``), so they can
 # never collide with an AgentConfig field (``--lmc-steps 20``).
 MDP_PREFIX = "mdp-"
@@ -260,62 +243,8 @@ def cmd_run(args, extra) -> int:
     return 0
 
 
-def _plugins(command: str | None):
-    """The ``lmclsvi.commands`` entry points to register for ``command``: only its own when
-    a plugin has that name (so ``lmclsvi mdp list`` loads no plugin, ``lmclsvi train`` only
-    pets'), all of them otherwise (``--help``, a typo: the listing names every command)."""
-    entries = sorted(metadata.entry_points(group=COMMANDS_GROUP), key=lambda e: e.name)
-    named = [e for e in entries if e.name == command]
-    return named or ([] if command in _builtins() else entries)
-
-
-def _register_plugin(sub, entry) -> None:
-    """``entry``'s ``register(sub)``; a plugin whose packages are missing becomes a stub
-    command that says which extra to install."""
-    try:
-        entry.load()(sub)
-    except ImportError as err:
-        extra = f"the '{entry.extras[0]}' extra" if entry.extras else "packages that are missing"
-        hint = f": pip install 'lmclsvi[{entry.extras[0]}]'" if entry.extras else ""
-        message = f"lmclsvi {entry.name} needs {extra} ({err}){hint}"
-
-        def refuse(args, extra_args):
-            raise UsageError(message)
-        sub.add_parser(entry.name, add_help=False, help=f"(not installed: {extra})") \
-            .set_defaults(run=refuse)
-
-
-def _builtins() -> dict:
-    """Built-in command -> the function that adds it (one may add several)."""
-    return {"mdp": _add_mdp_parser, "run": _add_run_parser,
-            **{name: cli_sweep.register for name in cli_sweep.COMMANDS}}
-
-
-def build_parser(command: str | None = None) -> Parser:
-    """The ``lmclsvi`` parser for ``command``: just that command when it is known (built-in or
-    plugin), so each command imports only what it needs (``mdp list`` no JAX); every command
-    otherwise (``--help``, a typo), so the listing names them all."""
-    parser = Parser(prog="lmclsvi", description=__doc__, formatter_class=HelpFormatter)
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
-    builtins = _builtins()
-    if command in builtins:
-        adders = [builtins[command]]
-    elif _is_plugin(command):
-        adders = []
-    else:
-        adders = list(dict.fromkeys(builtins.values()))
-    for add in adders:
-        add(sub)
-    for entry in _plugins(command):
-        _register_plugin(sub, entry)
-    return parser
-
-
-def _is_plugin(command: str) -> bool:
-    return any(e.name == command for e in metadata.entry_points(group=COMMANDS_GROUP))
-
-
-def _add_mdp_parser(sub) -> None:
+def register_mdp(sub) -> None:
+    """Add ``mdp`` (list, describe, check) to an argparse subparsers object."""
     mdp = sub.add_parser("mdp", help="synthetic linear MDPs: list families, describe instances, "
                                      "check their claims")
     mdp_sub = mdp.add_subparsers(dest="mdp_command", required=True)
@@ -366,7 +295,8 @@ a family without PL constants, a diverged sampler) exits 2 with one line naming 
 """
 
 
-def _add_run_parser(sub) -> None:
+def register_run(sub) -> None:
+    """Add ``run`` to an argparse subparsers object."""
     from .config import AGENTS, AgentConfig     # JAX: only when `run` is the command
     run = sub.add_parser(
         "run", help="run agents on one synthetic MDP: regret table and plot",
@@ -382,41 +312,3 @@ def _add_run_parser(sub) -> None:
     run.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     run_fields = add_options(run, RunSettings, title="what to run")
     run.set_defaults(run=cmd_run, run_fields=run_fields, agent_fields=_add_agent_options(run))
-
-
-def _command(argv: list[str]) -> str | None:
-    """The subcommand word of ``argv`` (the main parser's only option is --help)."""
-    return next((a for a in argv if not a.startswith("-")), None)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run ``lmclsvi ARGV``; every ``InputError`` (and a bad MDP) is one line, exit 2; a
-    write the machine refused (``faults.WriteFailed``: a full disk) one line, exit 1; Ctrl-C
-    and SIGTERM exit 130 and 143 (``faults``)."""
-    argv = sys.argv[1:] if argv is None else list(argv)
-    with faults.trap_signals():
-        return _main(argv)
-
-
-def _main(argv) -> int:
-    try:
-        args, extra = build_parser(_command(argv)).parse_known_args(argv)
-        return args.run(args, extra)
-    # synthetic_mdps sits below lmclsvi and imports nothing of it, so its one error class
-    # cannot derive from InputError; every other package's errors do.
-    except (InputError, sm.InvalidMDPError) as err:
-        print("error: " + " ".join(str(err).splitlines()), file=sys.stderr)  # always one line
-        return 2
-    except faults.WriteFailed as err:
-        print("error: " + " ".join(str(err).splitlines()), file=sys.stderr)
-        return 1
-    except KeyboardInterrupt as err:   # commands that know what was kept say so themselves
-        print("interrupted", file=sys.stderr)
-        return faults.exit_status(err)
-    except BrokenPipeError:            # `lmclsvi mdp list | head`: the reader left, not an error
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -2,12 +2,13 @@
 
     lmclsvi sweep PRESET_OR_FILE [--store PATH] [--executor local|ray] [--address ADDR] [--workers N]
     lmclsvi results ls|show|export [--store PATH] [--sweep NAME] [--label L] [--csv FILE]
-    lmclsvi results export --train-sweep NAME [--store PATH] [--label L] --csv FILE
     lmclsvi report [--store PATH] [--sweep NAME] [--json]
     (``lmclsvi figures theory`` reads the same store; it is registered by ``paper_figures``.)
 
-``register(subparsers)`` adds them (``COMMANDS``) to the ``lmclsvi`` parser. Errors are
-``InputError``s (``StoreError``, ``SweepFileError``, ``UsageError``): one line, exit 2.
+``register_sweep``, ``register_results`` and ``register_report`` add them (entry points of
+``lmclsvi.commands``); other packages add export kinds to ``results export`` through the
+``EXPORTS_GROUP`` entry points (``lab.cli.CommandExtension``). Errors are ``InputError``s
+(``StoreError``, ``SweepFileError``, ``UsageError``): one line, exit 2.
 """
 
 from __future__ import annotations
@@ -17,18 +18,21 @@ import dataclasses
 import json
 import sys
 from pathlib import Path
-from typing import Optional
 
 from lab import faults
-from .store import DEFAULT_PATH, Store
-from .train_sweep_results import COLUMNS as _DEEP_COLUMNS, evaluations
-from lab.validation import ConfigError, HelpFormatter, UsageError, add_options, option_values
+from lab import sweep as sweep_settings
+from lab.cli import extensions, open_csv
+from lab.store import DEFAULT_PATH
+from lab.validation import HelpFormatter, UsageError, add_options, option_values
 
-COMMANDS = ("sweep", "results", "report")
+from .results import Store
+
+# Entry-point group of the export kinds other packages add to ``results export``.
+EXPORTS_GROUP = "lmclsvi.results_export"
 
 
-def register(sub) -> None:
-    """Add ``COMMANDS`` to an argparse subparsers object."""
+def register_sweep(sub) -> None:
+    """Add ``sweep`` to an argparse subparsers object."""
     formatter = HelpFormatter
     sweep = sub.add_parser(
         "sweep", help="run a preset or a TOML sweep file into the results store",
@@ -47,26 +51,31 @@ def register(sub) -> None:
     sweep.add_argument("--no-progress", action="store_true")
     sweep.set_defaults(run=cmd_sweep, sweep_fields=sweep_fields)
 
+
+def register_results(sub) -> None:
+    """Add ``results`` (ls, show, export) to an argparse subparsers object."""
+    formatter = HelpFormatter
+    exports = extensions(EXPORTS_GROUP)
     results = sub.add_parser("results", help="list, show or export stored runs",
                              formatter_class=formatter)
     rsub = results.add_subparsers(dest="results_command", required=True)
     for name, helptext in (("ls", "one line per setting"), ("show", "per-run details"),
-                           ("export", "every run, one row per (run, episode), as CSV; with "
-                                      "--train-sweep a deep-RL sweep's evaluation curves")):
+                           ("export", "every run, one row per (run, episode), as CSV"
+                                      + "".join(e.help for e in exports))):
         p = rsub.add_parser(name, help=helptext)
         _store_arg(p)
         p.add_argument("--sweep", default=None)
         p.add_argument("--label", default=None)
         if name == "export":
             p.add_argument("--csv", required=True, help="output file")
-            p.add_argument("--train-sweep", default=None, metavar="NAME",
-                           help="export the evaluation curves of this lmclsvi train-sweep "
-                                "(its name in the store: a preset's or the TOML's name) instead "
-                                "of theory runs, one row per (run, evaluation): "
-                                + ", ".join(_DEEP_COLUMNS) + "; --label keeps one curve")
+            p.set_defaults(other_exports=[e.add(p) for e in exports])
         p.set_defaults(run={"ls": cmd_results_ls, "show": cmd_results_show,
                             "export": cmd_results_export}[name])
 
+
+def register_report(sub) -> None:
+    """Add ``report`` to an argparse subparsers object."""
+    formatter = HelpFormatter
     report = sub.add_parser("report", formatter_class=formatter,
                             help="regret, exponents in T/d/H with CIs, ratio to the bound",
                             description="Per agent x family: final cumulative regret with bootstrap "
@@ -87,17 +96,14 @@ def _store_arg(parser) -> None:
 
 
 def load_sweep(spec: str):
+    """The preset (``lmclsvi.presets.PRESETS``) or sweep file ``spec`` names."""
     from .presets import PRESETS, preset
     from .sweepfile import load_path
-    if spec in PRESETS:
-        return preset(spec)
-    if not Path(spec).exists():
-        raise UsageError(f"no preset or sweep file {spec!r} (presets: {', '.join(PRESETS)})")
-    return load_path(spec)
+    return sweep_settings.load_sweep(spec, PRESETS, preset, load_path)
 
 
 @dataclasses.dataclass(frozen=True)
-class SweepSettings:
+class SweepSettings(sweep_settings.SweepSettings):
     """Where and how ``lmclsvi sweep`` runs (its options are generated from these fields).
 
     Attributes:
@@ -107,17 +113,6 @@ class SweepSettings:
             only; none: start a local Ray instance.
         workers: parallel tasks (integer >= 1): processes, or Ray CPUs when starting locally.
     """
-
-    store: str = str(DEFAULT_PATH)
-    executor: str = "local"
-    address: Optional[str] = None
-    workers: int = 1
-
-    def __post_init__(self):
-        from lab.executor import check_executor
-        if not isinstance(self.store, str) or not self.store or "\0" in self.store:
-            raise ConfigError(f"store must be a file path, got {self.store!r}")
-        check_executor(self.executor, self.workers, self.address)
 
 
 # Dry runs list at most this many tasks (the counts cover all of them).
@@ -206,20 +201,15 @@ def cmd_results_show(args, extra) -> int:
     return 0
 
 
-def _open_csv(path: str):
-    try:
-        return open(path, "w", newline="")
-    except OSError as err:
-        raise UsageError(f"--csv: cannot write {path}: {err.strerror}") from None
-
-
 def cmd_results_export(args, extra) -> int:
     _no_extra(extra)
-    if args.train_sweep is not None:
-        return _export_train_sweep(args)
+    for export in args.other_exports:   # another package's kind, when its option is given
+        code = export(args)
+        if code is not None:
+            return code
     with Store(args.store, create=False) as store:
         runs = store.runs(sweep=args.sweep, **({"label": args.label} if args.label else {}))
-    with _open_csv(args.csv) as fh:
+    with open_csv(args.csv) as fh:
         writer = csv.writer(fh)
         writer.writerow(["sweep", "label", "config_hash", "seed", "family", "agent", "mode",
                          "n_states", "feature_dim", "action_dim", "horizon", "n_episodes",
@@ -233,28 +223,6 @@ def cmd_results_export(args, extra) -> int:
                                  r.horizon, r.n_episodes, k + 1, repr(float(r.regret[k])),
                                  repr(float(cum[k])), mdp, agent])
     print(f"wrote {len(runs)} runs to {args.csv}")
-    return 0
-
-
-def _export_train_sweep(args) -> int:
-    """The deep side's curves (``lmclsvi.train_sweep_results``): the columns of the committed
-    CSVs under docs/results/ (env, label, run_id, seed, step, mean_return), after the sweep
-    and its study as the theory export starts with the sweep. Reads the store only."""
-    if args.sweep is not None:
-        raise UsageError("--sweep names a theory sweep, --train-sweep a deep-RL one; give one")
-    rows = evaluations(args.store, args.train_sweep)
-    if args.label is not None:
-        labels = sorted({r.label for r in rows})
-        rows = [r for r in rows if r.label == args.label]
-        if not rows:
-            raise UsageError(f"--label: no curve {args.label!r} in train-sweep "
-                             f"{args.train_sweep!r} (curves: {'; '.join(labels)})")
-    with _open_csv(args.csv) as fh:
-        writer = csv.writer(fh)
-        writer.writerow(_DEEP_COLUMNS)
-        writer.writerows([*r[:-1], repr(float(r.mean_return))] for r in rows)
-    print(f"wrote {len(rows)} evaluations of {len({r.run_id for r in rows})} runs of train-sweep "
-          f"{args.train_sweep!r} to {args.csv}")
     return 0
 
 

@@ -12,7 +12,7 @@ The executors are ``lab.executor``'s, shared with the deep side's ``lmclsvi trai
 Only this process writes to the store, as each task comes back, so a killed sweep loses at
 most the tasks in flight and a resumed one holds exactly what an uninterrupted one would.
 Two sweep processes on one store split its tasks through per-task claim rows
-(``Store.claim``): neither runs what the other has claimed, and a killed one's claims lapse.
+(``lab.sweep.run_claimed``): neither runs what the other has claimed, and a killed one's claims lapse.
 """
 
 from __future__ import annotations
@@ -22,8 +22,11 @@ from typing import Callable
 from tqdm.auto import tqdm
 
 from lab.executor import EXECUTORS, check_executor, execute
-from .store import RunRecord, Store, package_version
+from lab.store import package_version
+from lab.sweep import StoreArg, opened, run_claimed
 from lab.validation import ConfigError
+
+from .results import RunRecord, Store
 from .sweepfile import Sweep, Task
 
 __all__ = ["EXECUTORS", "check_executor", "execute_task", "execute_tasks", "program_groups",
@@ -82,38 +85,38 @@ def pending_tasks(sweep: Sweep, store: Store) -> list[Task]:
             if any((h, s) not in done for h in t.config_hashes for s in t.seeds)]
 
 
-def run_sweep(sweep: Sweep, store: Store, executor: str = "local", workers: int = 1,
+def run_sweep(sweep: Sweep, store: StoreArg, executor: str = "local", workers: int = 1,
               address: str | None = None, progress: bool = True,
               on_task: Callable[[Task], None] | None = None) -> int:
-    """Run every pending task of ``sweep`` into ``store``; return the number of tasks run.
+    """Run every pending task of ``sweep`` into ``store`` (a ``Store`` open for writing, or
+    its path); return the number of tasks run.
 
-    Tasks are claimed first (``Store.claim``): a task that another live sweep process on the
-    same store has claimed is left to it, so two processes split the work and every run is
-    computed and stored once. Claims of unfinished tasks are released on the way out. The
-    executors are ``lab.executor``'s (one job per compiled program: the tasks that share
-    it, run one after the other; this process writes the store, task by task).
+    Tasks are claimed first (``lab.sweep.run_claimed``): a task that another live sweep
+    process on the same store has claimed is left to it, so two processes split the work and
+    every run is computed and stored once. The executors are ``lab.executor``'s (one job per
+    compiled program: the tasks that share it, run one after the other; this process writes
+    the store, task by task).
     """
     check_executor(executor, workers, address)
-    todo = pending_tasks(sweep, store)
-    if not todo:
-        return 0
-    ours = set(store.claim([t.config_hash for t in todo]))
-    todo = [t for t in todo if t.config_hash in ours]
-    try:
-        with tqdm(total=len(todo), disable=not progress, unit="task",
-                  desc=f"sweep {sweep.name} ({sweep.n_runs} runs, "
-                       f"{len(sweep.tasks) - len(todo)} tasks stored or claimed)") as bar:
-            def stored(group: list[Task], results: list[list[RunRecord]]) -> None:
-                for task, records in zip(group, results):
-                    store.add_task(records)
-                    bar.update(1)
-                    if on_task is not None:
-                        on_task(task)
-            # One job per compiled program, so no two workers compile the same one.
-            execute(program_groups(todo), execute_tasks, stored, executor, workers, address)
-    finally:
-        store.release()
-    return len(todo)
+    with opened(store, Store) as store:
+        todo = pending_tasks(sweep, store)
+        if not todo:
+            return 0
+
+        def run(mine: dict) -> None:
+            with tqdm(total=len(mine), disable=not progress, unit="task",
+                      desc=f"sweep {sweep.name} ({sweep.n_runs} runs, "
+                           f"{len(sweep.tasks) - len(mine)} tasks stored or claimed)") as bar:
+                def stored(group: list[Task], results: list[list[RunRecord]]) -> None:
+                    for task, records in zip(group, results):
+                        store.add_task(records)
+                        bar.update(1)
+                        if on_task is not None:
+                            on_task(task)
+                # One job per compiled program, so no two workers compile the same one.
+                execute(program_groups(list(mine.values())), execute_tasks, stored, executor,
+                        workers, address)
+        return len(run_claimed(store, {t.config_hash: t for t in todo}, run))
 
 
 def _value_limit() -> int:

@@ -20,7 +20,8 @@ into a grid (cartesian product) over that key. Invalid files raise ``SweepFileEr
 line naming the key: unknown key, wrong type, or out-of-range value (the family's and
 ``AgentConfig``'s own checks, prefixed with where the value sits in the file).
 
-Instances. ``mdp_seed`` as a list or a range is NOT a grid key: each setting becomes one task
+The skeleton (name, seeds, studies, the two passes) is ``lab.sweepfile``'s; this module is
+its theory kind. Instances. ``mdp_seed`` as a list or a range is NOT a grid key: each setting becomes one task
 holding all its instances, and the task runs them and its seeds in one compiled program
 (``runner.run_instances``). A run's last bits depend on the batch it ran in, so the rows of
 such a task are stored under hashes that include the batch's instance seeds.
@@ -31,22 +32,23 @@ from __future__ import annotations
 import dataclasses
 import itertools
 from pathlib import Path
+from typing import NamedTuple
 
 import synthetic_mdps as sm
 
-from .config import AgentConfig, check_theory_applies
-from lab.grid import MAX_RUNS, MAX_TASKS, SweepFileError, read_toml, read_toml_path
+from lab import sweepfile
+from lab.grid import MAX_RUNS, MAX_TASKS, SweepFileError
 from lab.grid import check_keys as _keys
 from lab.grid import entries as _entries
 from lab.grid import grid_size as _grid_size
 from lab.grid import name as _name
 from lab.grid import product as _product
-from lab.grid import seed_count as _seed_count
-from lab.grid import seeds as _seeds
-from lab.grid import typed as _typed
 from lab.grid import values as _values
-from .store import config_hash
+from lab.sweepfile import grid_label
 from lab.validation import SEED_MAX, ConfigError
+
+from .config import AgentConfig, check_theory_applies
+from .results import config_hash
 
 __all__ = ["Sweep", "Task", "SweepFileError", "load", "load_path", "from_dict", "MAX_TASKS",
            "MAX_RUNS", "TOP_KEYS", "STUDY_KEYS"]
@@ -115,6 +117,9 @@ class Task:
 
 @dataclasses.dataclass(frozen=True)
 class Sweep:
+    """A parsed theory sweep: its name in the store, its tasks in file order (each with all
+    its seeds), and the file's description."""
+
     name: str
     tasks: tuple[Task, ...]
     description: str = ""
@@ -126,82 +131,88 @@ class Sweep:
 
 def load(source: str, name: str | None = None, where: str = "sweep file") -> Sweep:
     """Parse and validate TOML text ``source`` into a ``Sweep``."""
-    return from_dict(read_toml(source, where), name, where)
+    return sweepfile.load(source, KIND, name, where)
 
 
 def load_path(path: str | Path) -> Sweep:
-    data, stem, where = read_toml_path(path)
-    return from_dict(data, stem, where)
-
+    return sweepfile.load_path(path, KIND)
 
 
 def from_dict(data: dict, name: str | None, where: str) -> Sweep:
     """Validate every key and value, count the grid (refusing one larger than ``MAX_TASKS``
     tasks or ``MAX_RUNS`` runs before expanding it), then expand it into tasks."""
-    _keys(data, TOP_KEYS, where)
-    sweep_name = _name(data.get("name", name or "sweep"), f"{where}: name")
-    description = _typed(data.get("description", ""), str, f"{where}: description")
-    seeds = data.get("seeds", 1)
-    episodes = data.get("episodes")
-    mdp_seed = data.get("mdp_seed", 0)
-    studies = data.get("study")
-    if not isinstance(studies, list) or not studies:
-        raise SweepFileError(f"{where}: needs at least one [[study]] table")
-    # Pass 1: keys, types, sizes; nothing expanded, so a 10^9-run grid is refused at once.
-    plans, n_tasks, n_runs = [], 0, 0
-    for i, study in enumerate(studies):
-        here = f"{where}: study[{i}]"
-        if not isinstance(study, dict):
-            raise SweepFileError(f"{here} must be a table")
+    return sweepfile.parse(data, name, where, KIND)
+
+
+class _Defaults(NamedTuple):
+    """What a study inherits from the top level."""
+    episodes: object
+    mdp_seed: object
+
+
+class _TheoryKind:
+    """The theory side's sweep files (``lab.sweepfile.SweepKind``): a study is the product
+    mdp x agents x episodes, each setting one ``Task`` with all its seeds."""
+
+    def check_top(self, data, where):
+        _keys(data, TOP_KEYS, where)
+        return _Defaults(data.get("episodes"), data.get("mdp_seed", 0))
+
+    def check_study(self, study, here, top):
         _keys(study, STUDY_KEYS, here)
-        study_name = _name(study.get("name", f"study{i}"), f"{here}.name")
-        n_seeds = _seed_count(study.get("seeds", seeds),
-                              f"{here}.seeds" if "seeds" in study else f"{where}: seeds")
-        K_values = _values(study.get("episodes", episodes), f"{here}.episodes")
+
+    def count(self, study, here, fields, top, n_seeds):
+        K_values = _values(study.get("episodes", top.episodes), f"{here}.episodes")
         for K in K_values:
             if isinstance(K, bool) or not isinstance(K, int) or K < 1:
                 raise SweepFileError(f"{here}.episodes must be an integer >= 1 (or a list of them), "
                                      f"got {K!r}")
         mdps, agents = _entries(study.get("mdp"), f"{here}.mdp"), _entries(study.get("agents"),
                                                                              f"{here}.agents")
-        study_mdp_seed = study.get("mdp_seed", mdp_seed)
+        study_mdp_seed = study.get("mdp_seed", top.mdp_seed)
         mdp_sizes = [(_grid_size(e, f"{here}.mdp[{j}]", {}, keep=("mdp_seed",)),
                       len(_instance_seeds(e.get("mdp_seed", study_mdp_seed), f"{here}.mdp[{j}]")
                           or (0,)))
                      for j, e in enumerate(mdps)]
         n_agents = sum(_grid_size(e, f"{here}.agents[{j}]", {}, keep=("label",))
                        for j, e in enumerate(agents)) * len(K_values)
-        n_tasks += sum(size for size, _ in mdp_sizes) * n_agents
-        n_runs += sum(size * count for size, count in mdp_sizes) * n_agents * n_seeds
-        plans.append((here, study, study_name, K_values))
-    if n_tasks > MAX_TASKS or n_runs > MAX_RUNS:
-        raise SweepFileError(f"{where}: the grid has {n_tasks:,} tasks and {n_runs:,} runs, more "
-                             f"than one sweep holds (at most {MAX_TASKS:,} tasks, {MAX_RUNS:,} "
-                             f"runs); split it into several sweeps")
-    # Pass 2: expand and check every value with the family's and AgentConfig's own checks.
-    tasks: list[Task] = []
-    for here, study, study_name, K_values in plans:
-        study_seeds = _seeds(study.get("seeds", seeds),
-                             f"{here}.seeds" if "seeds" in study else f"{where}: seeds")
-        mdps = _mdp_grid(study.get("mdp"), study.get("mdp_seed", mdp_seed), f"{here}.mdp")
+        return (sum(size for size, _ in mdp_sizes) * n_agents,
+                sum(size * count for size, count in mdp_sizes) * n_agents * n_seeds, K_values)
+
+    def refuse_size(self, n_tasks, n_runs, where, complete):
+        if complete and (n_tasks > MAX_TASKS or n_runs > MAX_RUNS):
+            raise SweepFileError(f"{where}: the grid has {n_tasks:,} tasks and {n_runs:,} runs, more "
+                                 f"than one sweep holds (at most {MAX_TASKS:,} tasks, {MAX_RUNS:,} "
+                                 f"runs); split it into several sweeps")
+
+    def expand(self, plan, study_seeds, top, sweep_name):
+        here, study, K_values = plan.here, plan.study, plan.kept
+        mdps = _mdp_grid(study.get("mdp"), study.get("mdp_seed", top.mdp_seed), f"{here}.mdp")
         agents = _agent_grid(study.get("agents"), f"{here}.agents")
         labels = [label for label, _, _ in agents]
         twice = sorted({lb for lb in labels if labels.count(lb) > 1})
         if twice:
             raise SweepFileError(f"{here}.agents: two agents have the label {twice[0]!r}; give "
                                  f"each a distinct label (their rows would be indistinguishable)")
+        tasks = []
         for (family, params, mdp, batch), (label, agent, cfg), K in itertools.product(
                 mdps, agents, K_values):
             try:
                 check_theory_applies(mdp, cfg)
             except ConfigError as err:
                 raise SweepFileError(f"{here}: agent {label!r} on {family}: {err}") from None
-            tasks.append(Task(sweep_name, study_name, f"{study_name}:{label}", family, params,
+            tasks.append(Task(sweep_name, plan.name, f"{plan.name}:{label}", family, params,
                               agent, int(K), study_seeds, batch))
-    hashes = [t.config_hash for t in tasks]
-    if len(set(hashes)) != len(hashes):
-        raise SweepFileError(f"{where}: the same run appears twice in one study")
-    return Sweep(sweep_name, tuple(tasks), description)
+        return tasks
+
+    def build(self, sweep_name, tasks, description, where):
+        hashes = [t.config_hash for t in tasks]
+        if len(set(hashes)) != len(hashes):
+            raise SweepFileError(f"{where}: the same run appears twice in one study")
+        return Sweep(sweep_name, tuple(tasks), description)
+
+
+KIND = _TheoryKind()
 
 
 def _instance_seeds(value, where) -> tuple[int, ...]:
@@ -270,8 +281,6 @@ def _agent_grid(entries, where) -> list[tuple[str, dict, AgentConfig]]:
                 cfg = AgentConfig(**combo)
             except ConfigError as err:
                 raise SweepFileError(f"{here}: {err}") from None
-            label = base_label or cfg.agent
-            if grid_keys:
-                label += "[" + ",".join(f"{k}={combo[k]}" for k in grid_keys) + "]"
+            label = grid_label(base_label or cfg.agent, {k: combo[k] for k in grid_keys})
             out.append((label, dataclasses.asdict(cfg), cfg))
     return out

@@ -14,7 +14,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from lmclsvi.store import DEFAULT_PATH
+from lab.store import DEFAULT_PATH
 from lab.validation import HelpFormatter, UsageError, output_dir
 
 
@@ -67,7 +67,7 @@ def _no_extra(extra) -> None:
 
 
 def cmd_figures_theory(args, extra) -> int:
-    from lmclsvi.store import Store
+    from lmclsvi.results import Store
 
     from .theory import draw
 
@@ -105,7 +105,7 @@ def cmd_demo(args, extra) -> int:
     import synthetic_mdps as sm
     from lmclsvi import analysis
     from lmclsvi.presets import preset
-    from lmclsvi.store import Store
+    from lmclsvi.results import Store
     from lmclsvi.sweep import run_sweep
     from synthetic_mdps.summary import format_rows, summarize
 

@@ -18,13 +18,12 @@ height (label, run, seed, rollout, step) as CSV. Prints one summary row per curv
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
-from lmclsvi.store import open_for_reading
+from pets import results
 
 from .common import save
 from .pets_learning_curves import bootstrap_ci, label_of
@@ -43,13 +42,8 @@ class DiversityRun(NamedTuple):
 
 def load(store: str | Path) -> dict[str, DiversityRun]:
     """``{run_id: DiversityRun}`` for every run with ``pets_diversity`` rows."""
-    db = open_for_reading(store)  # creates or changes no file
     out = {}
-    for (run_id,) in db.execute("SELECT DISTINCT run_id FROM pets_diversity ORDER BY run_id"):
-        rows = db.execute("SELECT rollout, step, height FROM pets_diversity WHERE run_id=?",
-                          (run_id,)).fetchall()
-        run = db.execute("SELECT agent, seed, config_json FROM pets_runs WHERE run_id=?",
-                         (run_id,)).fetchone()
+    for run_id, (rows, run) in results.diversity_runs(store).items():  # reads only
         r = np.array([[x[0], x[1]] for x in rows], dtype=int)
         h = np.full((r[:, 0].max() + 1, r[:, 1].max() + 1), np.nan)
         for (i, t), (_, _, val) in zip(r, rows):
@@ -57,8 +51,7 @@ def load(store: str | Path) -> dict[str, DiversityRun]:
         if run is None:  # rows of a run the store no longer lists: its own curve
             out[run_id] = DiversityRun(run_id, "?", -1, h)
         else:
-            out[run_id] = DiversityRun(label_of(run[0], json.loads(run[2])), run[0], run[1], h)
-    db.close()
+            out[run_id] = DiversityRun(label_of(run[0], run[2]), run[0], run[1], h)
     return out
 
 

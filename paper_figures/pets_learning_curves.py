@@ -15,14 +15,13 @@ Writes OUT/PREFIX_ENV.png and .pdf (PREFIX defaults to pets_learning_curves) and
 from __future__ import annotations
 
 import argparse
-import json
 import warnings
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-from lmclsvi.store import open_for_reading
+from pets import results
 
 from .common import save
 
@@ -89,16 +88,11 @@ def label_of(agent: str, config: dict) -> str:
 
 def load_runs(store: str | Path) -> list[tuple]:
     """``[(env, label, run_id, seed, step, mean_return)]``: every stored evaluation."""
-    db = open_for_reading(store)  # creates or changes no file
-    runs = db.execute("SELECT run_id, agent, env, seed, config_json FROM pets_runs "
-                      "ORDER BY env, agent, seed").fetchall()
     out = []
-    for run_id, agent, env, seed, cfg in runs:
-        label = label_of(agent, json.loads(cfg))
-        for step, ret in db.execute("SELECT step, mean_return FROM pets_evals WHERE run_id=? "
-                                    "ORDER BY step", (run_id,)):
+    for run_id, agent, env, seed, cfg, evals in results.all_evals(store):  # reads only
+        label = label_of(agent, cfg)
+        for step, ret in evals:
             out.append((env, label, run_id, seed, step, ret))
-    db.close()
     return out
 
 

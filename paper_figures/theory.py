@@ -39,7 +39,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from lmclsvi import analysis
-from lmclsvi.store import DEFAULT_PATH, Store
+from lab.store import DEFAULT_PATH
+from lmclsvi.results import Store
 
 from .common import save as _save
 

@@ -1,7 +1,7 @@
 """``lmclsvi figures deep --sweep NAME``: every figure of a ``lmclsvi train-sweep`` from the
 store; reads only.
 
-One figure per (study, env) of the sweep (``lmclsvi.train_sweep_results``: the presets' figures
+One figure per (study, env) of the sweep (``pets.sweep_results``: the presets' figures
 are one study per task, or one study whose ``env`` list is the tasks), one curve per agent
 label of the sweep file (``PETS-MBPO``, ``PETS-MBPO[n_chains=10]``, not run ids), drawn by
 the learning-curve figure's own plotter (``pets_learning_curves.plot``): every seed; mean ±
@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import NamedTuple
 
-from lmclsvi.train_sweep_results import evaluations
+from pets.sweep_results import evaluations
 
 from .pets_learning_curves import group_curves, plot, summary
 

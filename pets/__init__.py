@@ -16,12 +16,13 @@ Modules (each importable alone):
 * ``config`` — ``TrainConfig``, ``make_config`` (defaults < preset < fields), run identity;
 * ``checkpoint`` — ``save`` / ``load`` of the loop's one ``LoopState`` NamedTuple;
 * ``evaluation`` / ``board`` — deterministic evaluation; optional TensorBoard scalars;
-* ``train`` / ``store`` / ``cli`` — the environment loop (divergence caught, a final
-  evaluation always), SQLite tables, ``train`` command;
+* ``train`` / ``results`` / ``cli`` — the environment loop (divergence caught, a final
+  evaluation always), the SQLite tables and every query of them, ``train`` command;
 * ``dynamics`` / ``termination`` / ``mbpo`` — MBPO's ensemble, termination rules, rollouts;
 * ``d3p`` / ``pomp`` — POMP's D3P planner and the agent over SAC + MBPO's model (PETS-POMP
   adds the Thompson layer in ``train``);
 * ``diversity`` — Figure 4's rollouts from one state;
 * ``sweepfile`` / ``sweep_presets`` / ``sweep`` / ``cli_sweep`` — deep studies as TOML grids,
-  the paper's figures as presets, run by the shared executors (``lmclsvi train-sweep``).
+  the paper's figures as presets, run by the shared executors (``lmclsvi train-sweep``);
+  ``sweep_results`` — a sweep's evaluation curves (``lmclsvi results export --train-sweep``).
 """

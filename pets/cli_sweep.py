@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Optional
 
 from lab import faults
-from lmclsvi.store import DEFAULT_PATH, check_file
+from lab import sweep as sweep_settings
+from lab.store import check_file
 from lab.validation import ConfigError, HelpFormatter, UsageError, add_options, \
     integer, number, option_values
 
@@ -25,7 +26,7 @@ __all__ = ["register", "TrainSweepSettings", "load_sweep", "cmd_train_sweep"]
 
 
 @dataclasses.dataclass(frozen=True)
-class TrainSweepSettings:
+class TrainSweepSettings(sweep_settings.SweepSettings):
     """Where and how ``lmclsvi train-sweep`` runs (its options are generated from these fields).
 
     Attributes:
@@ -43,19 +44,12 @@ class TrainSweepSettings:
             whose speed the store does not hold (integer >= 0; 0: stored speeds only).
     """
 
-    store: str = str(DEFAULT_PATH)
-    executor: str = "local"
-    address: Optional[str] = None
-    workers: int = 1
     cpus_per_run: float = 1.0
     gpus_per_run: Optional[float] = None
     calibrate_steps: int = 200
 
     def __post_init__(self):
-        from lab.executor import check_executor
-        if not isinstance(self.store, str) or not self.store or "\0" in self.store:
-            raise ConfigError(f"store must be a file path, got {self.store!r}")
-        check_executor(self.executor, self.workers, self.address)
+        super().__post_init__()
         number("", "cpus_per_run", self.cpus_per_run)
         if self.cpus_per_run <= 0:
             raise ConfigError(f"cpus_per_run must be a finite number > 0, got {self.cpus_per_run!r}")
@@ -89,13 +83,10 @@ def register(sub) -> None:
 
 
 def load_sweep(spec: str):
+    """The preset (``pets.sweep_presets.PRESETS``) or sweep file ``spec`` names."""
     from .sweep_presets import PRESETS, preset
     from .sweepfile import load_path
-    if spec in PRESETS:
-        return preset(spec)
-    if not Path(spec).is_file():
-        raise UsageError(f"no preset or sweep file {spec!r} (presets: {', '.join(PRESETS)})")
-    return load_path(spec)
+    return sweep_settings.load_sweep(spec, PRESETS, preset, load_path)
 
 
 def _hours(seconds: Optional[float]) -> str:
@@ -106,7 +97,7 @@ def _hours(seconds: Optional[float]) -> str:
 
 def _stored(path: str):
     """(run status, stored speeds) read from an existing store without writing; empty if none."""
-    from .store import Store
+    from .results import Store
     if not Path(path).exists():
         return {}, []
     store = Store(path, readonly=True)          # refuses a file that is not a store

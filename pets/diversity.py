@@ -22,7 +22,6 @@ Results go to the store's ``pets_diversity(run_id, rollout, step, height)`` tabl
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Optional
@@ -30,9 +29,9 @@ from typing import Optional
 import jax
 import numpy as np
 
-from lmclsvi.store import open_for_reading, open_for_writing
 from lab.validation import InputError
 
+from . import results
 from .envs import Env, seed_int
 from .config import PETS_AGENTS, POMP_AGENTS
 from .thompson import epsilon_at
@@ -81,17 +80,7 @@ def rollout_heights(config, sac, critics, actor, sac_state, ens_state, step: int
 
 def record(store: str | Path, run_id: str, heights: np.ndarray) -> None:
     """Replace the run's rows of ``pets_diversity`` with ``heights`` (one transaction)."""
-    db = open_for_writing(store)  # refuses a file that is not a results store
-    db.isolation_level = ""
-    with db:
-        db.execute("CREATE TABLE IF NOT EXISTS pets_diversity (run_id TEXT NOT NULL, "
-                   "rollout INTEGER NOT NULL, step INTEGER NOT NULL, height REAL, "
-                   "PRIMARY KEY (run_id, rollout, step))")
-        db.execute("DELETE FROM pets_diversity WHERE run_id=?", (run_id,))
-        db.executemany("INSERT INTO pets_diversity VALUES (?,?,?,?)",
-                       [(run_id, r, t, None if np.isnan(h) else float(h))
-                        for (r, t), h in np.ndenumerate(heights)])
-    db.close()
+    results.record_diversity(store, run_id, heights)
 
 
 def main(argv: Optional[list[str]] = None) -> int:
@@ -112,13 +101,11 @@ def main(argv: Optional[list[str]] = None) -> int:
 
 def _run(a: argparse.Namespace) -> int:
     """``main``'s body: record the rollouts of run ``a.run_id``."""
-    db = open_for_reading(a.store)
-    row = db.execute("SELECT config_json FROM pets_runs WHERE run_id=?", (a.run_id,)).fetchone()
-    db.close()
-    if row is None:
+    stored = results.run_config(a.store, a.run_id)
+    if stored is None:
         print(f"error: no run {a.run_id!r} in {a.store}", file=sys.stderr)
         return 2
-    config = config_from_json(json.loads(row[0]))
+    config = config_from_json(stored)
     agent = load_agent(config, a.checkpoint)
     dynamics = load_dynamics(config, a.checkpoint) if config.agent in POMP_AGENTS else None
     heights = rollout_heights(config, *agent, n_rollouts=a.rollouts, horizon=a.horizon,

@@ -5,7 +5,7 @@ A run is a chain of jobs, one per checkpoint interval: job ``i`` resumes the run
 checkpoint (bytes carried in the job), trains ``checkpoint_every`` steps (``train(...,
 stop_at=...)``) and returns what it logged (``Recorder``: the store calls, not applied) and
 its new checkpoint. Only the sweep process writes: it applies the rows in one transaction
-(``pets.store.Store.replay``), then replaces the checkpoint file atomically. Locally it then
+(``pets.results.Store.replay``), then replaces the checkpoint file atomically. Locally it then
 sends the next job; on Ray a run is one task that goes on to the next interval itself
 (``next_job``) and streams each interval's result back as it ends (``lab.executor``). So
 
@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import NamedTuple, Optional
 
 from lab.executor import PREALLOCATE, check_executor, execute
+from lab.sweep import StoreArg, opened, run_claimed
 from lab.validation import ConfigError
 
 from .sweepfile import DeepSweep, RunSpec
@@ -48,7 +49,7 @@ def checkpoint_dir_for(store: str | Path) -> Path:
 
 
 class Recorder:
-    """Stands in for ``pets.store.Store`` in a worker: records the calls ``train`` makes."""
+    """Stands in for ``pets.results.Store`` in a worker: records the calls ``train`` makes."""
 
     def __init__(self):
         self.ops: list[tuple[str, tuple]] = []
@@ -217,69 +218,76 @@ def check_budget(the_plan: Plan) -> None:
                      min(cfg.buffer_size, cfg.steps), *dims[cfg.env])
 
 
-def run_sweep(sweep: DeepSweep, store_path: str | Path, executor: str = "local",
+def run_sweep(sweep: DeepSweep, store: StoreArg, executor: str = "local",
               workers: int = 1, address: str | None = None, cpus_per_run: float = 1.0,
               gpus_per_run: Optional[float] = None, progress: bool = True,
               on_result=None) -> Plan:
-    """Train every unfinished run of ``sweep`` into the store; returns the plan it ran.
+    """Train every unfinished run of ``sweep`` into ``store`` (a ``pets.results.Store`` open
+    for writing, or its path); returns the plan it ran.
 
-    ``gpus_per_run`` None: 1 GPU per run where the Ray cluster has GPUs, else none.
+    Runs are claimed first (``lab.sweep.run_claimed``): a run another live sweep process on
+    the store has claimed is left to it. ``gpus_per_run`` None: 1 GPU per run where the Ray
+    cluster has GPUs, else none.
     """
+    from .results import Store
+
+    check_executor(executor, workers, address)
+    with opened(store, Store) as db:
+        db.add_to_sweep([(s.sweep, s.label, s.seed, s.study, s.run_id, s.config().steps)
+                         for s in sweep.runs])
+        the_plan = plan(sweep, db.run_status())
+
+        def resources(job: Job) -> dict:        # asked when Ray runs: after it starts
+            return ray_resources(cpus_per_run, _gpus(gpus_per_run))
+
+        def run(mine: dict) -> None:
+            _train_runs(db, the_plan, mine, executor, workers, address, resources, progress,
+                        on_result)
+        run_claimed(db, the_plan.todo, run)
+    return the_plan
+
+
+def _train_runs(store, the_plan: Plan, mine: dict, executor, workers, address, resources,
+                progress, on_result) -> None:
+    """Train the runs ``mine`` (run id -> spec, claimed by this process) of ``the_plan``:
+    each job's rows go to ``store``, then its checkpoint to its file; ``resources(job)`` is a
+    run's Ray request."""
     from tqdm.auto import tqdm
 
     from . import checkpoint as ck
-    from .store import Store
 
-    check_executor(executor, workers, address)
-    store = Store(store_path)
-    ckdir = checkpoint_dir_for(store_path)
+    ckdir = checkpoint_dir_for(store.path)
+    jobs = []
+    for rid, spec in mine.items():
+        path = ckdir / f"{rid}.pkl"
+        jobs.append(Job(rid, spec.fields, spec.seed, path if path.exists() else None))
+    total = sum(mine[j.run_id].config().steps for j in jobs)
+    bar = tqdm(total=total, disable=not progress, unit="step", dynamic_ncols=True,
+               desc=f"train-sweep {the_plan.sweep.name} ({len(jobs)} runs)")
+    reached = {j.run_id: the_plan.steps_done.get(j.run_id, 0) for j in jobs}
+    bar.update(sum(reached.values()))
+
+    def written(job: Job, result: JobResult) -> Optional[Job]:
+        store.replay(result.ops)                          # rows first, then the file
+        if result.checkpoint is not None:                 # atomic; the old one kept
+            ck.write_file(ckdir / f"{result.run_id}.pkl", result.checkpoint)
+        bar.update(max(result.steps - reached[job.run_id], 0))
+        reached[job.run_id] = max(reached[job.run_id], result.steps)
+        if on_result is not None:
+            on_result(job, result)
+        if result.error is not None:
+            print(f"run {result.run_id} failed: {result.error}", file=sys.stderr)
+        if result.done:
+            store.release([result.run_id])
+            return None
+        path = ckdir / f"{result.run_id}.pkl"            # read again when handed out
+        return job._replace(checkpoint=path if path.exists() else None)
+
     try:
-        store.add_to_sweep([(s.sweep, s.label, s.seed, s.study, s.run_id, s.config().steps)
-                            for s in sweep.runs])
-        the_plan = plan(sweep, store.run_status())
-        ours = set(store.claim(list(the_plan.todo)))
-        jobs = []
-        for rid in the_plan.todo:
-            if rid in ours:
-                path = ckdir / f"{rid}.pkl"
-                spec = the_plan.todo[rid]
-                jobs.append(Job(rid, spec.fields, spec.seed, path if path.exists() else None))
-        total = sum(the_plan.todo[j.run_id].config().steps for j in jobs)
-        bar = tqdm(total=total, disable=not progress, unit="step", dynamic_ncols=True,
-                   desc=f"train-sweep {sweep.name} ({len(jobs)} runs)")
-        reached = {j.run_id: the_plan.steps_done.get(j.run_id, 0) for j in jobs}
-        bar.update(sum(reached.values()))
-
-        def written(job: Job, result: JobResult) -> Optional[Job]:
-            store.replay(result.ops)                          # rows first, then the file
-            if result.checkpoint is not None:                 # atomic; the old one kept
-                ck.write_file(ckdir / f"{result.run_id}.pkl", result.checkpoint)
-            bar.update(max(result.steps - reached[job.run_id], 0))
-            reached[job.run_id] = max(reached[job.run_id], result.steps)
-            if on_result is not None:
-                on_result(job, result)
-            if result.error is not None:
-                print(f"run {result.run_id} failed: {result.error}", file=sys.stderr)
-            if result.done:
-                store.release([result.run_id])
-                return None
-            path = ckdir / f"{result.run_id}.pkl"            # read again when handed out
-            return job._replace(checkpoint=path if path.exists() else None)
-
-        def resources(job: Job) -> dict:
-            return ray_resources(cpus_per_run, _gpus(gpus_per_run))
-
-        try:
-            execute(jobs, work, written, executor, workers, address, resources, _loaded,
-                    chain=next_job)
-        finally:
-            bar.close()
+        execute(jobs, work, written, executor, workers, address, resources, _loaded,
+                chain=next_job)
     finally:
-        try:
-            store.release()
-        finally:
-            store.close()
-    return the_plan
+        bar.close()
 
 
 def ray_resources(cpus: float, gpus: float) -> dict:

@@ -1,5 +1,5 @@
 """Deep-RL studies as data: a TOML file (or a preset, ``pets.sweep_presets``) naming a grid of
-training runs, the deep side's twin of ``lmclsvi.sweepfile``.
+training runs.
 
     name = "my-study"            # the sweep's name in the store (default: the file's stem)
     seeds = 5                    # a count (seeds 0..n-1) or a list of distinct seeds
@@ -22,10 +22,11 @@ and a list of lists the grid. Fields the sweep sets itself are refused: ``store`
 ``checkpoint_dir`` (``--store``), ``seed`` (``seeds``), ``progress`` and ``tensorboard``.
 ``checkpoint_every`` (default 10,000) is also the length of one job of a run.
 
-Agents are those of ``pets.config.AGENTS`` (the registry ``lmclsvi train`` uses), so new ones
-are available here as soon as they are registered there. A run is identified by its run id
-(``pets.config.run_id_of``: agent, env, seed and a hash of every field that changes its
-numbers), so the same run in two studies or two sweeps is trained once; two entries that
+The skeleton (name, seeds, studies, the two passes) is ``lab.sweepfile``'s; this module is
+its deep kind. Agents are those of ``pets.config.AGENTS`` (the registry ``lmclsvi train``
+uses), so new ones are available here as soon as they are registered there. A run is
+identified by its run id (``pets.config.run_id_of``: agent, env, seed and a hash of every
+field that changes its numbers), so the same run in two studies or two sweeps is trained once; two entries that
 would be the same run with different budgets or evaluation settings are refused.
 Invalid files raise ``SweepFileError`` with one line naming the key.
 """
@@ -35,9 +36,12 @@ import dataclasses
 import json
 import typing
 from pathlib import Path
+from typing import NamedTuple
 
-from lab.grid import MAX_RUNS, MAX_TASKS, SweepFileError, read_toml, read_toml_path
-from lab.grid import check_keys, entries, grid_size, name, product, seed_count, seeds, typed
+from lab import sweepfile
+from lab.grid import MAX_RUNS, MAX_TASKS, SweepFileError
+from lab.grid import check_keys, entries, grid_size, name, product
+from lab.sweepfile import grid_label
 from lab.validation import ConfigError
 
 __all__ = ["RunSpec", "DeepSweep", "load", "load_path", "from_dict", "SweepFileError",
@@ -93,6 +97,9 @@ class RunSpec:
 
 @dataclasses.dataclass(frozen=True)
 class DeepSweep:
+    """A parsed deep sweep: its name in the store, one ``RunSpec`` per (label, seed) in file
+    order (a run listed twice is trained once: ``unique``), and the file's description."""
+
     name: str
     runs: tuple[RunSpec, ...]
     description: str = ""
@@ -111,12 +118,11 @@ class DeepSweep:
 
 def load(source: str, name_: str | None = None, where: str = "sweep file") -> DeepSweep:
     """Parse and validate TOML text ``source`` into a ``DeepSweep``."""
-    return from_dict(read_toml(source, where), name_, where)
+    return sweepfile.load(source, KIND, name_, where)
 
 
 def load_path(path: str | Path) -> DeepSweep:
-    data, stem, where = read_toml_path(path)
-    return from_dict(data, stem, where)
+    return sweepfile.load_path(path, KIND)
 
 
 def _as_values(table: dict, kinds: dict[str, bool], where: str) -> dict:
@@ -148,83 +154,104 @@ def _fields(table: dict, kinds: dict[str, bool], where: str, own: set) -> dict:
 def from_dict(data: dict, sweep_name: str | None, where: str) -> DeepSweep:
     """Validate every key and value, count the grid (refusing more than ``MAX_TASKS`` runs
     before expanding it), then expand it into runs, each checked by ``make_config``."""
-    from .config import AGENTS
-    kinds = field_kinds()
-    if not isinstance(data, dict):
-        raise SweepFileError(f"{where} must be a table")
-    top = _fields(data, kinds, where, TOP_KEYS)
-    for k, v in top.items():
-        if isinstance(v, list):
-            raise SweepFileError(f"{where}: {k}: a grid belongs in a study or an agent entry, "
-                                 f"not at the top level")
-    swept = name(data.get("name", sweep_name or "sweep"), f"{where}: name")
-    description = typed(data.get("description", ""), str, f"{where}: description")
-    top_seeds = data.get("seeds", 1)
-    studies = data.get("study")
-    if not isinstance(studies, list) or not studies:
-        raise SweepFileError(f"{where}: needs at least one [[study]] table")
-    plans, n_runs = [], 0
-    for i, study in enumerate(studies):           # pass 1: keys and sizes, nothing expanded
-        here = f"{where}: study[{i}]"
-        if not isinstance(study, dict):
-            raise SweepFileError(f"{here} must be a table")
-        fields = _fields(study, kinds, here, STUDY_KEYS)
-        study_name = name(study.get("name", f"study{i}"), f"{here}.name")
-        seeds_where = f"{here}.seeds" if "seeds" in study else f"{where}: seeds"
-        n_seeds = seed_count(study.get("seeds", top_seeds), seeds_where)
+    return sweepfile.parse(data, sweep_name, where, KIND)
+
+
+class _Top(NamedTuple):
+    """The top-level table's config fields (defaults of every run) and every field's kind."""
+    fields: dict
+    kinds: dict
+
+
+class _DeepKind:
+    """The deep side's sweep files (``lab.sweepfile.SweepKind``): a study is the grid of its
+    fields' and agent entries' list values, each setting one ``RunSpec`` per seed."""
+
+    def check_top(self, data, where):
+        kinds = field_kinds()
+        if not isinstance(data, dict):
+            raise SweepFileError(f"{where} must be a table")
+        top = _fields(data, kinds, where, TOP_KEYS)
+        for k, v in top.items():
+            if isinstance(v, list):
+                raise SweepFileError(f"{where}: {k}: a grid belongs in a study or an agent "
+                                     f"entry, not at the top level")
+        return _Top(top, kinds)
+
+    def check_study(self, study, here, top):
+        return _fields(study, top.kinds, here, STUDY_KEYS)
+
+    def count(self, study, here, fields, top, n_seeds):
         agents = entries(study.get("agents"), f"{here}.agents")
-        tables = [_fields(a, kinds, f"{here}.agents[{j}]", {"label"})
+        tables = [_fields(a, top.kinds, f"{here}.agents[{j}]", {"label"})
                   for j, a in enumerate(agents)]
         size = grid_size(fields, here, {}) * sum(
             grid_size(t, f"{here}.agents[{j}]", {}) for j, t in enumerate(tables))
-        n_runs += size * n_seeds
-        if n_runs > MAX_TASKS:
+        return size * n_seeds, size * n_seeds, (fields, agents, tables)
+
+    def refuse_size(self, n_tasks, n_runs, where, complete):
+        if not complete and n_runs > MAX_TASKS:
             raise SweepFileError(f"{where}: the grid has more than {MAX_TASKS:,} runs (at least "
                                  f"{n_runs:,}); split it into several sweeps")
-        plans.append((here, study, study_name, fields, agents, tables, seeds_where))
-    assert MAX_TASKS <= MAX_RUNS
-    runs: list[RunSpec] = []
-    for here, study, study_name, fields, agents, tables, seeds_where in plans:   # pass 2
-        study_seeds = seeds(study.get("seeds", top_seeds), seeds_where)
+        assert MAX_TASKS <= MAX_RUNS
+
+    def expand(self, plan, study_seeds, top, sweep_name):
+        fields, agents, tables = plan.kept
         study_grid = sorted(k for k, v in fields.items() if isinstance(v, list))
         labels: dict[str, str] = {}
+        runs: list[RunSpec] = []
         for j, (entry, table) in enumerate(zip(agents, tables)):
-            at = f"{here}.agents[{j}]"
+            at = f"{plan.here}.agents[{j}]"
             base = name(entry["label"], f"{at}.label") if "label" in entry else None
             agent_grid = sorted(k for k, v in table.items() if isinstance(v, list))
-            for outer in product(fields, here):
+            for outer in product(fields, plan.here):
                 for inner in product(table, at):
-                    merged = {**top, **outer, **inner}
-                    merged.setdefault("checkpoint_every", DEFAULT_CHECKPOINT_EVERY)
-                    agent = merged.get("agent", "sac")
-                    if agent not in AGENTS:
-                        raise SweepFileError(f"{at}.agent: {agent!r} is not an agent of this "
-                                             f"installation (agents: {', '.join(AGENTS)})")
-                    if isinstance(merged["checkpoint_every"], int) and \
-                            not isinstance(merged["checkpoint_every"], bool) and \
-                            merged["checkpoint_every"] < 1:
-                        raise SweepFileError(f"{at}: checkpoint_every must be an integer >= 1 "
-                                             f"in a sweep (every run is checkpointed), got "
-                                             f"{merged['checkpoint_every']!r}")
+                    merged = _merged(top.fields, outer, inner, at)
                     grid = {**{k: outer[k] for k in study_grid},
                             **{k: inner[k] for k in agent_grid}}
-                    label = base or agent
-                    if grid:
-                        label += "[" + ",".join(f"{k}={_show(grid[k])}" for k in sorted(grid)) + "]"
-                    label = f"{study_name}:{label}"
+                    label = f"{plan.name}:{grid_label(base or merged.get('agent', 'sac'), grid, _show)}"
                     if label in labels:
                         raise SweepFileError(f"{at}: two runs have the label {label!r}; give each "
                                              f"agent entry a distinct label")
                     labels[label] = at
-                    for s in study_seeds:
-                        spec = RunSpec(swept, study_name, label, s, tuple(sorted(merged.items())))
-                        try:
-                            spec.config()
-                        except (ConfigError, ValueError) as err:
-                            raise SweepFileError(f"{at}: {' '.join(str(err).split())}") from None
-                        runs.append(spec)
-    _one_budget_per_run(runs, where)
-    return DeepSweep(swept, tuple(runs), description)
+                    runs.extend(_specs(sweep_name, plan.name, label, study_seeds, merged, at))
+        return runs
+
+    def build(self, sweep_name, runs, description, where):
+        _one_budget_per_run(runs, where)
+        return DeepSweep(sweep_name, tuple(runs), description)
+
+
+KIND = _DeepKind()
+
+
+def _merged(top: dict, outer: dict, inner: dict, at: str) -> dict:
+    """One grid point's fields (innermost wins), its agent and ``checkpoint_every`` checked."""
+    from .config import AGENTS
+    merged = {**top, **outer, **inner}
+    merged.setdefault("checkpoint_every", DEFAULT_CHECKPOINT_EVERY)
+    agent = merged.get("agent", "sac")
+    if agent not in AGENTS:
+        raise SweepFileError(f"{at}.agent: {agent!r} is not an agent of this "
+                             f"installation (agents: {', '.join(AGENTS)})")
+    every = merged["checkpoint_every"]
+    if isinstance(every, int) and not isinstance(every, bool) and every < 1:
+        raise SweepFileError(f"{at}: checkpoint_every must be an integer >= 1 "
+                             f"in a sweep (every run is checkpointed), got {every!r}")
+    return merged
+
+
+def _specs(sweep: str, study: str, label: str, study_seeds, merged: dict, at: str) -> list:
+    """One ``RunSpec`` per seed, each checked by ``make_config``."""
+    out = []
+    for s in study_seeds:
+        spec = RunSpec(sweep, study, label, s, tuple(sorted(merged.items())))
+        try:
+            spec.config()
+        except (ConfigError, ValueError) as err:
+            raise SweepFileError(f"{at}: {' '.join(str(err).split())}") from None
+        out.append(spec)
+    return out
 
 
 def _show(value) -> str:

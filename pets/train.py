@@ -64,7 +64,7 @@ from .pomp import POMPAgent
 from .precision import float32_mode, jit
 from .replay import ReplayBuffer, check_memory
 from .sac import SAC
-from .store import Store
+from .results import Store
 from .thompson import ThompsonActor, epsilon_at
 
 __all__ = ["AGENTS", "TrainConfig", "TrainResult", "Diverged", "train", "make_config", "run_id_of",

@@ -41,6 +41,8 @@ _CHECKOUT = _CheckoutMetadata()
 
 @pytest.fixture(autouse=True)
 def _checkout_commands(monkeypatch):
-    """``lmclsvi``'s plugin commands come from this checkout's pyproject.toml."""
-    from lmclsvi import cli
+    """``lmclsvi``'s commands (and the results file's declared tables) come from this
+    checkout's pyproject.toml."""
+    from lab import cli, store
     monkeypatch.setattr(cli, "metadata", _CHECKOUT)
+    monkeypatch.setattr(store, "metadata", _CHECKOUT)

@@ -142,7 +142,7 @@ def test_a_write_the_disk_refuses_keeps_the_old_checkpoint(tmp_path, monkeypatch
 # -- a replay buffer the machine cannot hold ---------------------------------------------------
 
 def test_a_replay_buffer_beyond_memory_is_refused_before_anything_is_made(tmp_path, capsys):
-    from lmclsvi.cli import main
+    from lab.cli import main
     huge = "9000000000000"
     store = tmp_path / "s.sqlite"
     assert main(["train", "--agent", "sac", "--env", "Hopper-v5", "--steps", huge,

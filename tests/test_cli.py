@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from lmclsvi.cli import main
+from lab.cli import main
 
 
 def run_cli(capsys, *argv):
@@ -51,7 +51,7 @@ def test_bad_input_exits_2_with_one_line(capsys, argv, needle):
 
 
 def test_console_script_help_explains():
-    out = subprocess.run([sys.executable, "-m", "lmclsvi.cli", "mdp", "describe", "--help"],
+    out = subprocess.run([sys.executable, "-m", "lab.cli", "mdp", "describe", "--help"],
                          capture_output=True, text=True, check=True).stdout
     assert "gap_bound" in out and "--seed" in out
 
@@ -101,7 +101,7 @@ def test_plugins_register_the_command_of_their_name():
 
 def test_a_builtin_command_loads_no_plugin():
     out = subprocess.run(
-        [sys.executable, "-c", "import sys; from lmclsvi.cli import main; main(['mdp', 'list']);"
+        [sys.executable, "-c", "import sys; from lab.cli import main; main(['mdp', 'list']);"
          " print(sorted({m.split('.')[0] for m in sys.modules} & "
          "{'proofs_check', 'pets', 'paper_figures', 'flax', 'jax'}))"],
         capture_output=True, text=True, check=True).stdout
@@ -111,7 +111,7 @@ def test_a_builtin_command_loads_no_plugin():
 def test_a_plugin_whose_extra_is_missing_says_which_extra(capsys, monkeypatch):
     from importlib import metadata
 
-    from lmclsvi import cli
+    from lab import cli
     broken = metadata.EntryPoint("zzz", "no_such_package.cli:register [deep]", cli.COMMANDS_GROUP)
     monkeypatch.setattr(cli, "_plugins", lambda command: [broken])
     code, _, err = run_cli(capsys, "zzz")

@@ -14,7 +14,7 @@ import pytest
 
 import lmclsvi
 import synthetic_mdps as sm
-from lmclsvi import cli
+from lab import cli
 from lab import validation
 
 TINY = ["--family", "pl-bump", "--mdp-n-states", "4", "--mdp-horizon", "3", "--no-progress"]
@@ -107,7 +107,7 @@ def test_diverging_sampler_exits_2_with_its_message(capsys):
 
 
 def test_help_lists_every_agent_config_field_with_its_docstring():
-    out = subprocess.run([sys.executable, "-m", "lmclsvi.cli", "run", "--help"],
+    out = subprocess.run([sys.executable, "-m", "lab.cli", "run", "--help"],
                          capture_output=True, text=True, check=True).stdout
     docs = validation.field_docs(lmclsvi.AgentConfig)
     flat = " ".join(out.split())

@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 from lab import faults
-from lmclsvi.cli import main
-from lmclsvi.store import RunRecord, Store, config_hash
+from lab.cli import main
+from lmclsvi.results import RunRecord, Store, config_hash
 
 K = 1500                                   # episodes per record: ~12 KB of regret per seed
 
@@ -270,7 +270,7 @@ def signal_sweep(tmp_path: Path, signals: list, after_runs: int, gap: float = 0.
     ``group``: signal its whole process group, as a terminal's Ctrl-C does."""
     (tmp_path / "s.toml").write_text(SWEEP)
     store = tmp_path / "s.sqlite"
-    proc = subprocess.Popen([sys.executable, "-m", "lmclsvi.cli", "sweep", str(tmp_path / "s.toml"),
+    proc = subprocess.Popen([sys.executable, "-m", "lab.cli", "sweep", str(tmp_path / "s.toml"),
                              "--store", str(store), "--no-progress", *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=group)

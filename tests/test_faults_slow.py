@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lmclsvi.store import Store
+from lmclsvi.results import Store
 from test_faults import N_TASKS, SWEEP, _integrity, _stored_runs, signal_sweep
 
 pytestmark = pytest.mark.slow
@@ -45,7 +45,7 @@ def _theory(path) -> dict:
 
 
 def _sweep_cmd(sweep_file, store, *extra):
-    return [sys.executable, "-m", "lmclsvi.cli", "sweep", str(sweep_file), "--store", str(store),
+    return [sys.executable, "-m", "lab.cli", "sweep", str(sweep_file), "--store", str(store),
             "--no-progress", *extra]
 
 
@@ -164,7 +164,7 @@ TRAIN = ["--agent", "sac", "--env", "InvertedPendulum-v5", "--learning-starts", 
 
 
 def _train(tmp_path, name, steps, *extra, **kw):
-    cmd = [sys.executable, "-m", "lmclsvi.cli", "train", *TRAIN, "--steps", str(steps),
+    cmd = [sys.executable, "-m", "lab.cli", "train", *TRAIN, "--steps", str(steps),
            "--store", str(tmp_path / f"{name}.sqlite"), "--checkpoint-dir",
            str(tmp_path / f"ck-{name}"), *extra]
     return subprocess.run(cmd, capture_output=True, text=True, env=_env(), **kw)
@@ -275,7 +275,7 @@ def _checkpoint_step(folder: Path) -> int:
 def test_train_interrupted_says_what_was_kept_and_resumes_identically(
         tmp_path, train_clean, sig, after):
     rows, params, _ = train_clean
-    cmd = [sys.executable, "-m", "lmclsvi.cli", "train", *TRAIN, "--steps", "240",
+    cmd = [sys.executable, "-m", "lab.cli", "train", *TRAIN, "--steps", "240",
            "--store", str(tmp_path / "t.sqlite"), "--checkpoint-dir", str(tmp_path / "ck-t")]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=_env())
@@ -380,7 +380,7 @@ def test_readers_during_a_real_sweep_read_whole_tasks_and_change_nothing(tmp_pat
     the finished store holds it, and the readers never fail or change the sweep's result."""
     import csv
 
-    from lmclsvi.cli import main
+    from lab.cli import main
     # Twelve tasks: with a warm compilation cache six were over before three reads had run.
     (tmp_path / "s.toml").write_text(SWEEP.replace("[3, 4, 5]", str(list(range(3, 15)))))
     store = tmp_path / "s.sqlite"

@@ -24,10 +24,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import synthetic_mdps as sm
+from lab import cli as lab_cli
 from lmclsvi import cli
 from lmclsvi.cli_sweep import SweepSettings
 from lmclsvi.config import AgentConfig
-from lmclsvi.store import RunRecord, Store, config_hash
+from lmclsvi.results import RunRecord, Store, config_hash
 from lmclsvi.sweepfile import STUDY_KEYS, TOP_KEYS, SweepFileError, from_dict
 
 COUNTS: dict[str, int] = {}          # inputs tried per test (printed at the end with -s)
@@ -64,7 +65,7 @@ def sandbox(tmp_path_factory, monkeypatch):
                                   "pl-bump", params, agent, 3, 4, 2, 2, 4, 1.0, 0.0, 0.1, "t",
                                   np.full(4, 0.5), {}) for s in (0, 1)])
     try:                       # a train-sweep 'd' with two evaluations (figures deep, export)
-        from pets.store import Store as DeepStore
+        from pets.results import Store as DeepStore
         deep = DeepStore(root / "good.sqlite")
         deep.add_to_sweep([("d", "T:sac", 0, "T", "sac-0", 200)])
         deep.start_run("sac-0", "h", "sac", "InvertedPendulum-v5", 0, {})
@@ -114,7 +115,7 @@ def check(name: str, argv: list[str], capsys) -> None:
     COUNTS[name] = COUNTS.get(name, 0) + 1
     capsys.readouterr()
     try:
-        code = cli.main(argv)
+        code = lab_cli.main(argv)
     except Accepted:
         OUTCOMES["accepted"] += 1
         return
@@ -428,7 +429,7 @@ def test_check_fails_on_a_traceback_or_a_two_line_error(sandbox, capsys, monkeyp
 
 def test_the_fuzzed_options_are_the_clis_options():
     """The strategies draw from the fields the parser is built from (so they cannot drift)."""
-    parser = cli.build_parser("run")
+    parser = lab_cli.build_parser("run")
     run = parser._subparsers._group_actions[0].choices["run"]
     options = {o for a in run._actions for o in a.option_strings}
     for cls in (cli.RunSettings, AgentConfig):

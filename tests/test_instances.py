@@ -9,8 +9,8 @@ import pytest
 import lmclsvi
 import synthetic_mdps as sm
 from lmclsvi import analysis
-from lmclsvi.cli import main
-from lmclsvi.store import config_hash
+from lab.cli import main
+from lmclsvi.results import config_hash
 from lmclsvi.sweepfile import SweepFileError, load
 
 BATCH = """

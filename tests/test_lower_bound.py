@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import synthetic_mdps as sm
-from lmclsvi.cli import main
+from lab.cli import main
 from synthetic_mdps.families.lower_bound import (GOAL, WAIT, HypercubeFeatures, regret_bounds,
                                                  signs, smallest_budget)
 

@@ -49,7 +49,7 @@ def test_bootstrap_ci_is_a_function_of_its_seed_and_leaves_the_global_generator_
 
 
 def test_figure_reads_the_store(tmp_path):
-    from pets.store import Store
+    from pets.results import Store
 
     store = Store(tmp_path / "s.sqlite")
     for agent, seed in [("sac", 0), ("sac", 1), ("pets-sac", 0)]:
@@ -80,9 +80,9 @@ def test_train_sweep_figures_are_one_per_study_and_env_with_the_sweeps_labels(tm
     curves are the agent entries' labels without the study and the env grid key; the note
     is a heading of its own, not glued to the first panel's title."""
     import paper_figures.pets_learning_curves as plc
-    from lmclsvi.train_sweep_results import curve_label
+    from pets.sweep_results import curve_label
     from paper_figures.train_sweep import draw
-    from pets.store import Store
+    from pets.results import Store
 
     store = Store(tmp_path / "s.sqlite")
     members = [("tasks", "tasks:SAC[env=Hopper-v5]", "Hopper-v5", "sac", 0),
@@ -123,7 +123,7 @@ def test_train_sweep_figures_are_one_per_study_and_env_with_the_sweeps_labels(tm
 def _diversity_store(path, runs):
     """A store with ``runs = [(run_id, agent, action_search, seed, heights)]`` recorded."""
     from pets.diversity import record
-    from pets.store import Store
+    from pets.results import Store
 
     store = Store(path)
     for rid, agent, search, seed, _ in runs:

@@ -5,7 +5,7 @@ import pytest
 
 from lmclsvi import analysis
 from lmclsvi.presets import PRESETS, preset
-from lmclsvi.store import RunRecord, config_hash
+from lmclsvi.results import RunRecord, config_hash
 
 
 def _record(label, regret, seed=0, d=8, H=5, family="pl-bump"):
@@ -162,7 +162,7 @@ def test_per_episode_and_exponent_figures_draw_from_records(tmp_path):
 def test_scaling_smoke_gives_algorithm3_a_sqrt_T_exponent_on_pl_curved(tmp_path):
     """Issue 10's acceptance check: lmclsvi sweep scaling-smoke, then the report's T-exponent of
     Algorithm 3 on pl-curved lies in [0.3, 0.7] (every estimator), eps-greedy's above it."""
-    from lmclsvi.store import Store
+    from lmclsvi.results import Store
     from lmclsvi.sweep import run_sweep
 
     with Store(tmp_path / "s.sqlite") as store:

@@ -13,9 +13,10 @@ import time
 import numpy as np
 import pytest
 
-from lmclsvi.cli import main
-from lmclsvi.store import SCHEMA_VERSION, RunRecord, Store, StoreError, config_hash, open_for_writing
-from pets.store import Store as PetsStore
+from lab.cli import main
+from lab.store import SCHEMA_VERSION, StoreError, open_for_writing
+from lmclsvi.results import RunRecord, Store, config_hash
+from pets.results import Store as PetsStore
 
 
 def _text(p):

@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 
 from lmclsvi import analysis
-from lmclsvi.cli import main
-from lmclsvi.store import SCHEMA_VERSION, RunRecord, Store, StoreError
+from lab.cli import main
+from lab.store import SCHEMA_VERSION, StoreError
+from lmclsvi.results import RunRecord, Store
 from lmclsvi.sweep import pending_tasks, run_sweep
 from lmclsvi.sweepfile import SweepFileError, load
-from pets.store import Store as PetsStore
+from pets.results import Store as PetsStore
 
 TINY = """
 name = "tiny"
@@ -174,7 +175,7 @@ def test_kill_9_then_resume_equals_an_uninterrupted_sweep(tmp_path):
     sweep_file = tmp_path / "tiny.toml"
     sweep_file.write_text(TINY)
     killed, clean = tmp_path / "killed.sqlite", tmp_path / "clean.sqlite"
-    cmd = [sys.executable, "-m", "lmclsvi.cli", "sweep", str(sweep_file), "--no-progress"]
+    cmd = [sys.executable, "-m", "lab.cli", "sweep", str(sweep_file), "--no-progress"]
     proc = subprocess.Popen(cmd + ["--store", str(killed)], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     deadline = time.time() + 240
@@ -221,7 +222,7 @@ def _record(label, regret, seed=0, d=8, H=5, family="pl-bump", extra=None):
     params = {"n_states": 20, "feature_dim": d, "horizon": H, "action_dim": 2, "seed": 0,
               **(extra or {})}
     agent = {"agent": "lmc-lsvi", "mode": "tuned"}
-    from lmclsvi.store import config_hash
+    from lmclsvi.results import config_hash
     return RunRecord(config_hash(family, params, agent, len(regret), label), seed, "syn", label,
                      family, params, agent, 20, d, 2, H, len(regret), 1.0, 0.0, 0.0, "t",
                      np.asarray(regret, float), {})

@@ -14,7 +14,7 @@ import pytest
 pytest.importorskip("flax")
 pytest.importorskip("gymnasium")
 
-from lmclsvi.cli import main  # noqa: E402
+from lab.cli import main  # noqa: E402
 from pets import checkpoint, sweep as runner  # noqa: E402
 from pets.config import AGENTS  # noqa: E402
 from pets.sweep_presets import PRESETS, preset  # noqa: E402
@@ -233,7 +233,7 @@ def test_kill_9_loses_at_most_one_interval_and_the_resumed_sweep_is_bit_identica
     kept = [row for row in before if row[1] <= ckpts[row[0]][0]]
     assert kept and set(kept) <= after
     # A rerun of the finished sweep trains nothing.
-    from pets.store import Store
+    from pets.results import Store
     with_status = Store(store, readonly=True)
     the_plan = runner.plan(load(TINY), with_status.run_status())
     with_status.close()
@@ -364,7 +364,7 @@ def test_figures_deep_and_export_read_the_sweep_and_change_no_file(uninterrupted
 
 
 def test_figures_deep_and_export_refuse_bad_input_in_one_line(uninterrupted, tmp_path, capsys):
-    from pets.store import Store
+    from pets.results import Store
     store = str(uninterrupted / "clean.sqlite")
     empty = tmp_path / "started.sqlite"          # a sweep listed and started, nothing evaluated
     s = Store(empty)

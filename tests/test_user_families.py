@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import synthetic_mdps as sm
-from lmclsvi.cli import main
+from lab.cli import main
 from synthetic_mdps import registry, testing
 
 ex = pytest.importorskip("example_families", reason="make .venv/.installed-dev installs it")

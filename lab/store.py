@@ -1,23 +1,22 @@
-"""The results store: one embedded SQLite file (stdlib ``sqlite3``, WAL), one row per run.
+"""The results file: one embedded SQLite file (stdlib ``sqlite3``, WAL) that both sides share.
 
-A *run* is one (MDP, agent config, K) setting with one seed. Rows of a task (all its seeds,
-vmapped together) are written in one transaction when the task finishes, so a killed sweep
-loses only the tasks in flight and a resumed one skips every finished (config hash, seed).
+This is the file layer only: opening the file (``open_for_reading``, ``open_for_writing``),
+its ``meta`` table with ``schema_version``, the refusal of a file that is not a store
+(``check_file``), and the ``claims`` rows through which two sweep processes on one store
+split the work (``claim_keys``). It never names a side's tables: each side declares the
+tables it owns through the ``lmclsvi.tables`` entry-point group (``name = "pkg.mod:TABLES"``,
+a tuple of table names or ``fnmatch`` patterns), and that side's results module holds
+their SQL.
 
-The file carries a ``meta`` table with ``schema_version``; a file that is not a store, or a
-store of another schema version, is refused with one line and never written to
-(``check_file``). Read commands open it so that no file is created or changed; write commands
-go through ``open_for_writing``, as the deep-RL side's ``pets_*`` tables (``pets.store``) in
-the same file do. A ``claims`` row per task being run lets two sweeps on one store split the
-work (``Store.claim``).
-Per-episode arrays are stored as ``.npy`` bytes (exact float64, bit for bit).
+A file that is not a store, a store of another schema version, or one holding tables no side
+declares is refused with one line and never written to. Read commands open it so that no
+file is created or changed; write commands go through ``open_for_writing``.
 """
 
 from __future__ import annotations
 
-import hashlib
-import io
-import json
+import fnmatch
+import functools
 import os
 import socket
 import sqlite3
@@ -25,107 +24,26 @@ import tempfile
 import time
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Iterable, NamedTuple
-
-import numpy as np
+from typing import Iterable
 
 from lab.faults import write_failure
 from lab.validation import InputError
 
 SCHEMA_VERSION = 1
 DEFAULT_PATH = Path("results") / "lmclsvi.sqlite"
+# Entry-point group through which each side declares the tables it owns in the file.
+TABLES_GROUP = "lmclsvi.tables"
 _SQLITE_HEADER = b"SQLite format 3\x00"
 
 _META = "CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)"
-# The tables of this side; the deep-RL side's are named pets_* (pets.store).
-_TABLES = ("meta", "runs", "claims")
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS runs (
-    id INTEGER PRIMARY KEY,
-    config_hash TEXT NOT NULL,
-    seed INTEGER NOT NULL,
-    sweep TEXT NOT NULL,
-    label TEXT NOT NULL,
-    family TEXT NOT NULL,
-    mdp_params TEXT NOT NULL,
-    agent_config TEXT NOT NULL,
-    agent TEXT NOT NULL,
-    mode TEXT NOT NULL,
-    n_states INTEGER NOT NULL,
-    feature_dim INTEGER NOT NULL,
-    action_dim INTEGER NOT NULL,
-    horizon INTEGER NOT NULL,
-    n_episodes INTEGER NOT NULL,
-    v_star REAL NOT NULL,
-    gap_bound REAL NOT NULL,
-    final_regret REAL NOT NULL,
-    seconds REAL NOT NULL,
-    package_version TEXT NOT NULL,
-    finished_at REAL NOT NULL,
-    regret BLOB NOT NULL,
-    diagnostics BLOB NOT NULL,
-    UNIQUE (config_hash, seed)
-);
-CREATE INDEX IF NOT EXISTS runs_by_sweep ON runs (sweep, label);
-CREATE TABLE IF NOT EXISTS claims (
-    config_hash TEXT PRIMARY KEY,
-    host TEXT NOT NULL,
-    pid INTEGER NOT NULL,
-    claimed_at REAL NOT NULL
-);
-"""
+# The file layer's own tables.
+_OWN_TABLES = ("meta", "claims")
 
 
 class StoreError(InputError):
     """The path is not a usable store (wrong file, other schema); nothing was written."""
 
 
-class RunRecord(NamedTuple):
-    """One stored run. ``regret`` (K,), ``diagnostics`` name -> array; the rest as columns."""
-
-    config_hash: str
-    seed: int
-    sweep: str
-    label: str
-    family: str
-    mdp_params: dict
-    agent_config: dict
-    n_states: int
-    feature_dim: int
-    action_dim: int
-    horizon: int
-    n_episodes: int
-    v_star: float
-    gap_bound: float
-    seconds: float
-    package_version: str
-    regret: np.ndarray
-    diagnostics: dict
-
-    @property
-    def agent(self) -> str:
-        return self.agent_config["agent"]
-
-    @property
-    def cumulative_regret(self) -> np.ndarray:
-        return np.cumsum(self.regret)
-
-
-def config_hash(family: str, mdp_params: dict, agent_config: dict, n_episodes: int,
-                study: str = "", batch: tuple[int, ...] = ()) -> str:
-    """sha256 of the canonical JSON of everything that determines a run except its seed.
-
-    The study name is part of it: the same setting in two studies of a sweep is stored twice
-    (each study reads as a self-contained experiment). ``batch``: the instance seeds of a task
-    that runs several instances in one program (``runner.run_instances``), whose last bits
-    depend on the batch; absent (and so the hash unchanged) for a one-instance task.
-    """
-    fields = {"family": family, "mdp": mdp_params, "agent": agent_config,
-              "episodes": int(n_episodes), "study": study}
-    if batch:
-        fields["batch"] = [int(s) for s in batch]
-    payload = json.dumps(fields, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(payload.encode()).hexdigest()[:20]
 
 
 def package_version() -> str:
@@ -135,25 +53,21 @@ def package_version() -> str:
         return "0+unknown"
 
 
-def _to_bytes(array: np.ndarray) -> bytes:
-    buf = io.BytesIO()
-    np.save(buf, np.ascontiguousarray(array), allow_pickle=False)
-    return buf.getvalue()
 
 
-def _from_bytes(blob: bytes) -> np.ndarray:
-    return np.load(io.BytesIO(blob), allow_pickle=False)
+@functools.cache
+def _declared_tables() -> tuple[str, ...]:
+    """The file layer's tables and every side's (``TABLES_GROUP``): names or patterns."""
+    patterns = list(_OWN_TABLES)
+    for entry in metadata.entry_points(group=TABLES_GROUP):
+        patterns.extend(entry.load())
+    return tuple(patterns)
 
 
-def _diagnostics_bytes(diagnostics: dict) -> bytes:
-    buf = io.BytesIO()
-    np.savez(buf, **{k: np.asarray(v) for k, v in diagnostics.items()})
-    return buf.getvalue()
-
-
-def _diagnostics_from(blob: bytes) -> dict:
-    with np.load(io.BytesIO(blob), allow_pickle=False) as z:
-        return {k: z[k] for k in z.files}
+def _foreign(tables: set[str]) -> list[str]:
+    """The tables of ``tables`` that no side declares, sorted."""
+    patterns = _declared_tables()
+    return sorted(t for t in tables if not any(fnmatch.fnmatchcase(t, p) for p in patterns))
 
 
 def _alive(pid: int) -> bool:
@@ -195,8 +109,8 @@ def check_file(path: str | Path, writing: bool) -> bool:
 
     Reading needs an existing results store. Writing also accepts a path with no file yet (its
     folder writable). Ours means: an SQLite file whose ``meta`` table holds this
-    ``schema_version`` and whose tables are all the store's (``runs``, ``claims``) or the
-    deep-RL side's (``pets_*``). A zero-byte file, another application's SQLite file, a text
+    ``schema_version`` and whose tables are all declared (the file layer's ``meta`` and
+    ``claims``, and those of ``TABLES_GROUP``). A zero-byte file, another application's SQLite file, a text
     file, a folder are refused with one line saying which. Returns whether the file exists.
     """
     path = Path(path)
@@ -233,7 +147,7 @@ def check_file(path: str | Path, writing: bool) -> bool:
         if found != str(SCHEMA_VERSION):
             raise StoreError(f"{path} has store schema version {found}, this lmclsvi reads "
                              f"version {SCHEMA_VERSION}; refusing to touch it")
-        foreign = sorted(t for t in tables - set(_TABLES) if not t.startswith("pets_"))
+        foreign = _foreign(tables)
         if foreign:
             raise StoreError(f"{path} is an SQLite file but not a results store (foreign "
                              f"tables: {', '.join(foreign)}); refusing to touch it")
@@ -311,8 +225,8 @@ def open_for_writing(path: str | Path) -> sqlite3.Connection:
     """``check_file(path, writing=True)``, then a WAL connection with ``meta`` in place; a
     path with no file yet gets a new store made atomically (``_create``).
 
-    The one way any side (this store, ``pets.store``) opens the results file for writing, so
-    both refuse the same files and both mark the file as a store.
+    The one way any side opens the results file for writing, so every side refuses the same
+    files and marks the file as a store.
     """
     path = Path(path)
     if not check_file(path, writing=True):
@@ -358,8 +272,8 @@ def claim_keys(db: sqlite3.Connection, keys: list[str]) -> list[str]:
 
     ``db`` is a connection in autocommit mode (``isolation_level=None``) to a store. Two
     sweep processes on one store split its work this way instead of both running all of it:
-    the theory side claims tasks by config hash, the deep side (``pets.store``) runs by run
-    id. A claim is (host, pid); one whose process is gone (killed, even with kill -9) is
+    the theory side claims tasks by config hash, the deep side runs by run id. A claim is
+    (host, pid); one whose process is gone (killed, even with kill -9) is
     stale and taken over, so a resumed sweep is never blocked. Claims across hosts are not
     checked for liveness: SQLite's WAL needs every process on one host anyway (the Ray
     executor's workers never touch the store; only the driver does).
@@ -377,12 +291,12 @@ def claim_keys(db: sqlite3.Connection, keys: list[str]) -> list[str]:
             "SELECT config_hash FROM claims WHERE host = ? AND pid = ?", me)}
         db.execute("COMMIT")
     except BaseException:
-        _rollback(db)
+        rollback(db)
         raise
     return [h for h in keys if h in ours]
 
 
-def _rollback(db: sqlite3.Connection) -> None:
+def rollback(db: sqlite3.Connection) -> None:
     """ROLLBACK if a transaction is still open: after a failed COMMIT (a full disk) SQLite
     may have rolled back itself, and a second ROLLBACK would hide the first error."""
     if db.in_transaction:
@@ -404,145 +318,13 @@ def release_keys(db: sqlite3.Connection, keys: Iterable[str] | None = None) -> N
                        [(k, *me) for k in keys])
 
 
-class Store:
-    """The SQLite results store at ``path``.
+def create_claims(db: sqlite3.Connection) -> None:
+    """The ``claims`` table, if it is not there yet (in the caller's transaction, if any)."""
+    db.execute(_CLAIMS)
 
-    ``create=True`` (writing: ``sweep``, ``demo``): the file is created if absent; an existing
-    file must be a store (``check_file``). ``create=False`` (reading: ``results``, ``report``,
-    figures): the file must be a store, and it is opened so that no file is created or
-    changed. Use as a context manager or call ``close``. Reads and writes are safe across
-    processes (WAL); writes happen only in ``add_task`` and ``claim``/``release``.
-    """
 
-    def __init__(self, path: str | Path = DEFAULT_PATH, create: bool = True):
-        self.path = Path(path)
-        self.readonly = not create
-        if self.readonly:
-            self._db = open_for_reading(self.path)     # autocommit off: one snapshot
-        else:
-            self._db = open_for_writing(self.path)
-            try:
-                self._db.executescript(_SCHEMA)
-            except sqlite3.Error as err:
-                self._db.close()
-                raise (write_failure(self.path, err, "nothing in it was changed")
-                       or StoreError(f"cannot write {self.path} ({err})")) from None
-        tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
-        self._has_runs = "runs" in tables      # a file the deep-RL side made holds no runs yet
-
-    def close(self) -> None:
-        self._db.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    # -- writing ----------------------------------------------------------------------------
-
-    def _writing(self) -> None:
-        if self.readonly:
-            raise StoreError(f"{self.path} was opened read-only")
-
-    def add_task(self, records: Iterable[RunRecord]) -> None:
-        """Write every seed of one task atomically (all rows or none), and drop its claim.
-
-        A write the machine refuses (a full disk, a file-size limit) rolls the task back and
-        raises ``faults.WriteFailed``; every task committed before it stays whole. Writing a
-        task again replaces its rows (``UNIQUE (config_hash, seed)``), never duplicates them.
-        """
-        self._writing()
-        rows = [self._row(r) for r in records]
-        try:
-            self._db.execute("BEGIN IMMEDIATE")
-            try:
-                self._db.execute("DELETE FROM claims WHERE config_hash IN (%s)"
-                                 % ",".join("?" * len({r[0] for r in rows})),
-                                 sorted({r[0] for r in rows}))
-                self._db.executemany(
-                    "INSERT OR REPLACE INTO runs (config_hash, seed, sweep, label, family, "
-                    "mdp_params, agent_config, agent, mode, n_states, feature_dim, action_dim, "
-                    "horizon, n_episodes, v_star, gap_bound, final_regret, seconds, "
-                    "package_version, finished_at, regret, diagnostics) "
-                    "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)", rows)
-                self._db.execute("COMMIT")
-            except BaseException:
-                _rollback(self._db)
-                raise
-        except sqlite3.Error as err:
-            raise (write_failure(self.path, err, "every task committed before it is kept")
-                   or err) from None
-
-    @staticmethod
-    def _row(r: RunRecord) -> tuple:
-        return (r.config_hash, int(r.seed), r.sweep, r.label, r.family,
-                json.dumps(r.mdp_params, sort_keys=True), json.dumps(r.agent_config, sort_keys=True),
-                r.agent_config["agent"], r.agent_config["mode"], r.n_states, r.feature_dim,
-                r.action_dim, r.horizon, r.n_episodes, r.v_star, r.gap_bound,
-                float(np.sum(r.regret)), r.seconds, r.package_version, time.time(),
-                _to_bytes(np.asarray(r.regret, dtype=np.float64)), _diagnostics_bytes(r.diagnostics))
-
-    def claim(self, config_hashes: Iterable[str]) -> list[str]:
-        """Claim the tasks no live process has claimed; return the hashes now ours
-        (``claim_keys``)."""
-        self._writing()
-        try:
-            return claim_keys(self._db, list(config_hashes))
-        except sqlite3.Error as err:
-            raise (write_failure(self.path, err, "no task was started") or err) from None
-
-    def release(self) -> None:
-        """Drop every claim of this process (its unfinished tasks go back to the pool). On a
-        disk that refuses the write, the claims stay and lapse when this process exits
-        (``claim_keys`` takes over claims of dead processes)."""
-        if not self.readonly:
-            try:
-                release_keys(self._db)
-            except sqlite3.Error as err:
-                if write_failure(self.path, err, "") is None:
-                    raise
-
-    # -- reading ----------------------------------------------------------------------------
-
-    def finished(self) -> set[tuple[str, int]]:
-        """Every stored (config_hash, seed)."""
-        if not self._has_runs:
-            return set()
-        return set(self._db.execute("SELECT config_hash, seed FROM runs").fetchall())
-
-    def runs(self, sweep: str | None = None, **where: Any) -> list[RunRecord]:
-        """Stored runs, optionally filtered by sweep and by column equality (``agent=...``)."""
-        clauses, args = [], []
-        if sweep is not None:
-            clauses.append("sweep = ?")
-            args.append(sweep)
-        for column, value in where.items():
-            if column not in ("family", "agent", "label", "mode", "config_hash", "seed"):
-                raise StoreError(f"cannot filter runs by {column!r}")
-            clauses.append(f"{column} = ?")
-            args.append(value)
-        if not self._has_runs:
-            return []
-        sql = ("SELECT config_hash, seed, sweep, label, family, mdp_params, agent_config, n_states, "
-               "feature_dim, action_dim, horizon, n_episodes, v_star, gap_bound, seconds, "
-               "package_version, regret, diagnostics FROM runs")
-        if clauses:
-            sql += " WHERE " + " AND ".join(clauses)
-        sql += " ORDER BY id"
-        out = []
-        for row in self._db.execute(sql, args):
-            (h, seed, sw, label, family, mdp, agent, S, d, m, H, K, v, gap, secs, ver,
-             regret, diag) = row
-            out.append(RunRecord(h, seed, sw, label, family, json.loads(mdp), json.loads(agent),
-                                 S, d, m, H, K, v, gap, secs, ver, _from_bytes(regret),
-                                 _diagnostics_from(diag)))
-        return out
-
-    def summary(self) -> list[tuple]:
-        """(sweep, label, family, agent, n runs, K) grouped, for ``results ls``."""
-        if not self._has_runs:
-            return []
-        return self._db.execute(
-            "SELECT sweep, label, family, agent, COUNT(*), MAX(n_episodes), SUM(seconds) FROM runs "
-            "GROUP BY sweep, label, family, agent ORDER BY sweep, label").fetchall()
+def forget_claims(db: sqlite3.Connection, keys: Iterable[str]) -> None:
+    """Drop the claims of ``keys``, whoever holds them: the work they named is stored (run
+    inside the transaction that stores it)."""
+    keys = sorted(set(keys))
+    db.execute("DELETE FROM claims WHERE config_hash IN (%s)" % ",".join("?" * len(keys)), keys)

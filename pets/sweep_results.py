@@ -1,12 +1,11 @@
 """The evaluation curves of a ``lmclsvi train-sweep``, read from the store; writes nothing.
 
-The deep side writes these tables (``pets.store``): ``pets_sweep_runs(sweep, label, seed,
-study, run_id, steps)`` says which runs make up a sweep, ``pets_runs`` holds each run's env,
-``pets_evals(run_id, step, mean_return, ...)`` its deterministic evaluations. This module only
-reads them, through ``lmclsvi.store.open_for_reading`` (no file created or changed, not even
-``-wal``/``-shm``), and imports nothing of ``pets`` (imports go one way: ``lmclsvi results
-export`` is a built-in command; ``lmclsvi figures deep`` in ``paper_figures`` reads through
-here too, so both see the same rows).
+``pets_sweep_runs(sweep, label, seed, study, run_id, steps)`` says which runs make up a
+sweep, ``pets_runs`` holds each run's env, ``pets_evals(run_id, step, mean_return, ...)`` its
+deterministic evaluations (``pets.results`` owns the tables and their SQL). This module reads
+them through ``lab.store.open_for_reading`` (no file created or changed, not even
+``-wal``/``-shm``); ``lmclsvi results export --train-sweep`` and ``lmclsvi figures deep`` in
+``paper_figures`` both read through here, so both see the same rows.
 
 A sweep's stored label is ``STUDY:LABEL[k=v,...]`` (``pets.sweepfile``: the agent entry's
 label, then the grid keys of the study and the entry). A figure is one (study, env) pair, as
@@ -22,13 +21,17 @@ that a longer sweep extended keeps its later evaluations for that sweep.
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 from typing import NamedTuple
 
-from .store import open_for_reading
+from lab.cli import CommandExtension, open_csv
+from lab.store import open_for_reading
 from lab.validation import UsageError
 
-__all__ = ["EvalRow", "COLUMNS", "train_sweeps", "curve_label", "evaluations"]
+from . import results
+
+__all__ = ["EvalRow", "COLUMNS", "train_sweeps", "curve_label", "evaluations", "EXPORT"]
 
 
 class EvalRow(NamedTuple):
@@ -49,16 +52,12 @@ class EvalRow(NamedTuple):
 
 
 COLUMNS = EvalRow._fields
-_TABLES = {"pets_sweep_runs", "pets_runs", "pets_evals"}
 
 
 def train_sweeps(db) -> list[str]:
     """The names of the train-sweeps a store connection holds (sorted; none without the
     deep side's tables)."""
-    tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
-    if not _TABLES <= tables:
-        return []
-    return [r[0] for r in db.execute("SELECT DISTINCT sweep FROM pets_sweep_runs ORDER BY sweep")]
+    return results.sweep_names(db)
 
 
 def curve_label(stored: str, study: str, env: str) -> str:
@@ -89,17 +88,13 @@ def evaluations(store: str | Path, sweep: str) -> list[EvalRow]:
             held = (f"train-sweeps there: {', '.join(known)}" if known
                     else "it holds no train-sweep")
             raise UsageError(f"--sweep: no train-sweep {sweep!r} in {store} ({held})")
-        members = db.execute(
-            "SELECT s.study, r.env, s.label, s.run_id, s.seed, s.steps FROM pets_sweep_runs s "
-            "JOIN pets_runs r USING (run_id) WHERE s.sweep = ?", (sweep,)).fetchall()
+        members = results.sweep_members(db, sweep)
         rows = []
         for study, env, label, run_id, seed, steps in members:
             curve = curve_label(label, study, env)
-            for step, ret in db.execute("SELECT step, mean_return FROM pets_evals WHERE "
-                                        "run_id = ? AND step <= ? ORDER BY step", (run_id, steps)):
+            for step, ret in results.evals_until(db, run_id, steps):
                 rows.append(EvalRow(sweep, study, env, curve, run_id, seed, step, ret))
-        n_listed = db.execute("SELECT COUNT(*) FROM pets_sweep_runs WHERE sweep = ?",
-                              (sweep,)).fetchone()[0]
+        n_listed = results.sweep_size(db, sweep)
     finally:
         db.close()
     if not rows:
@@ -108,3 +103,41 @@ def evaluations(store: str | Path, sweep: str) -> list[EvalRow]:
                          f"(lmclsvi train-sweep FILE|PRESET --store {store})")
     rows.sort(key=lambda r: (r.study, r.env, r.label, r.seed, r.step))
     return rows
+
+
+def _add_export(parser):
+    """``--train-sweep NAME`` on ``lmclsvi results export``; returns the function that runs it."""
+    parser.add_argument("--train-sweep", default=None, metavar="NAME",
+                        help="export the evaluation curves of this lmclsvi train-sweep "
+                             "(its name in the store: a preset's or the TOML's name) instead "
+                             "of theory runs, one row per (run, evaluation): "
+                             + ", ".join(COLUMNS) + "; --label keeps one curve")
+    return _export
+
+
+def _export(args) -> int | None:
+    """The curves as CSV: the columns of the committed CSVs under docs/results/ (env, label,
+    run_id, seed, step, mean_return), after the sweep and its study as the theory export starts
+    with the sweep. Reads the store only. None when ``--train-sweep`` is not given."""
+    if args.train_sweep is None:
+        return None
+    if args.sweep is not None:
+        raise UsageError("--sweep names a theory sweep, --train-sweep a deep-RL one; give one")
+    rows = evaluations(args.store, args.train_sweep)
+    if args.label is not None:
+        labels = sorted({r.label for r in rows})
+        rows = [r for r in rows if r.label == args.label]
+        if not rows:
+            raise UsageError(f"--label: no curve {args.label!r} in train-sweep "
+                             f"{args.train_sweep!r} (curves: {'; '.join(labels)})")
+    with open_csv(args.csv) as fh:
+        writer = csv.writer(fh)
+        writer.writerow(COLUMNS)
+        writer.writerows([*r[:-1], repr(float(r.mean_return))] for r in rows)
+    print(f"wrote {len(rows)} evaluations of {len({r.run_id for r in rows})} runs of train-sweep "
+          f"{args.train_sweep!r} to {args.csv}")
+    return 0
+
+
+# ``lmclsvi results export --train-sweep`` (entry point of ``lmclsvi.results_export``).
+EXPORT = CommandExtension("; with --train-sweep a deep-RL sweep's evaluation curves", _add_export)

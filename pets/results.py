@@ -1,6 +1,9 @@
-"""The deep side's tables in the SQLite results store (stdlib ``sqlite3``, WAL).
+"""The deep side's tables in the SQLite results store (stdlib ``sqlite3``, WAL), and every SQL
+statement that touches them: ``Store`` writes a run's rows; the functions below it read them
+for the sweep export, the figures and ``pets.diversity``.
 
-Tables (their own, next to whatever else the store holds):
+Tables (their own, next to whatever else the store holds; declared to ``lab.store`` as
+``TABLES``):
 
 * ``pets_runs(run_id PK, config_hash, agent, env, seed, config_json, status, steps_done,
   created, updated)`` — one row per run; ``status`` is running, done or failed (diverged);
@@ -10,10 +13,12 @@ Tables (their own, next to whatever else the store holds):
   evaluations (policy mean, ``eval_episodes`` episodes), primary key ``(run_id, step)``;
 * ``pets_sweep_runs(sweep, label, seed, study, run_id, steps)`` — which runs make up a
   ``lmclsvi train-sweep`` (``pets.sweep``), primary key ``(sweep, label, seed)``; a run (one
-  ``run_id``) may belong to several sweeps, and is computed once.
+  ``run_id``) may belong to several sweeps, and is computed once;
+* ``pets_diversity(run_id, rollout, step, height)`` — Figure 4's rollouts from one state
+  (``pets.diversity``), primary key ``(run_id, rollout, step)``.
 
-Claims of runs being trained by a sweep are the store's ``claims`` rows
-(``lmclsvi.store.claim_keys``, keyed by run id), as the theory side's tasks are.
+Claims of runs being trained by a sweep are the file's ``claims`` rows
+(``lab.store.claim_keys``, keyed by run id), as the theory side's tasks are.
 
 Every write is its own committed transaction, so a killed run loses nothing it logged; a
 resumed run first deletes the rows logged after its checkpoint (``truncate_after``) and
@@ -28,9 +33,13 @@ import time
 from pathlib import Path
 
 from lab.faults import write_failure
-from lmclsvi.store import claim_keys, open_for_reading, open_for_writing, release_keys
+from lab.store import claim_keys, open_for_reading, open_for_writing, release_keys
 
-__all__ = ["Store"]
+__all__ = ["Store", "TABLES", "sweep_names", "sweep_members", "sweep_size", "evals_until",
+           "all_evals", "record_diversity", "diversity_runs", "run_config"]
+
+# The tables this module owns (``lab.store.TABLES_GROUP``): every pets_* table.
+TABLES = ("pets_*",)
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS pets_runs (
@@ -57,13 +66,13 @@ class Store:
         path = Path(path)
         self.path = path
         self._nested = False
-        if readonly:  # creates and changes no file (lmclsvi.store.open_for_reading)
+        if readonly:  # creates and changes no file (lab.store.open_for_reading)
             self.db = open_for_reading(path)
             tables = {r[0] for r in self.db.execute(
                 "SELECT name FROM sqlite_master WHERE type='table'")}
             self.has_tables = {"pets_runs", "pets_sweep_runs"} <= tables
             return
-        # lmclsvi.store's one way in: refuses a file that is not a results store, WAL, meta.
+        # lab.store's one way in: refuses a file that is not a results store, WAL, meta.
         self.db = open_for_writing(path)
         self.db.isolation_level = ""    # this module's `with self._tx():` transactions
         with self._committed():
@@ -114,7 +123,7 @@ class Store:
 
     @contextlib.contextmanager
     def _autocommit(self):
-        """The connection in autocommit mode, as ``lmclsvi.store``'s claim functions expect
+        """The connection in autocommit mode, as ``lab.store``'s claim functions expect
         (they manage their own transactions); this module's mode is restored after."""
         self.db.commit()
         level, self.db.isolation_level = self.db.isolation_level, None
@@ -124,7 +133,7 @@ class Store:
             self.db.isolation_level = level
 
     def claim(self, run_ids: list[str]) -> list[str]:
-        """Claim runs for this sweep process (``lmclsvi.store.claim_keys``)."""
+        """Claim runs for this sweep process (``lab.store.claim_keys``)."""
         try:
             with self._autocommit() as db:
                 return claim_keys(db, list(run_ids))
@@ -201,19 +210,101 @@ class Store:
             self.db.execute("UPDATE pets_runs SET steps_done=?, status=?, updated=? "
                             "WHERE run_id=?", (steps_done, status, time.time(), run_id))
 
-    def evals(self, run_id: str) -> list[tuple[int, float, float]]:
-        cur = self.db.execute("SELECT step, mean_return, std_return FROM pets_evals WHERE "
-                              "run_id=? ORDER BY step", (run_id,))
-        return cur.fetchall()
-
-    def metrics(self, run_id: str, name: str | None = None) -> list[tuple]:
-        if name is None:
-            q = ("SELECT step, name, value FROM pets_metrics WHERE run_id=? ORDER BY step, name",
-                 (run_id,))
-        else:
-            q = ("SELECT step, value FROM pets_metrics WHERE run_id=? AND name=? ORDER BY step",
-                 (run_id, name))
-        return self.db.execute(*q).fetchall()
-
     def close(self) -> None:
         self.db.close()
+
+
+# -- reading (no file created or changed: ``lab.store.open_for_reading``) ----------------------
+
+_SWEEP_TABLES = {"pets_sweep_runs", "pets_runs", "pets_evals"}
+
+
+def sweep_names(db: sqlite3.Connection) -> list[str]:
+    """The names of the train-sweeps a store connection holds (sorted; none without the
+    deep side's tables)."""
+    tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+    if not _SWEEP_TABLES <= tables:
+        return []
+    return [r[0] for r in db.execute("SELECT DISTINCT sweep FROM pets_sweep_runs ORDER BY sweep")]
+
+
+def sweep_members(db: sqlite3.Connection, sweep: str) -> list[tuple]:
+    """``[(study, env, label, run_id, seed, steps)]``: the started runs of train-sweep
+    ``sweep`` (those with a ``pets_runs`` row)."""
+    return db.execute(
+        "SELECT s.study, r.env, s.label, s.run_id, s.seed, s.steps FROM pets_sweep_runs s "
+        "JOIN pets_runs r USING (run_id) WHERE s.sweep = ?", (sweep,)).fetchall()
+
+
+def evals_until(db: sqlite3.Connection, run_id: str, steps: int) -> list[tuple[int, float]]:
+    """``[(step, mean_return)]`` of run ``run_id`` up to ``steps``, by step."""
+    return db.execute("SELECT step, mean_return FROM pets_evals WHERE run_id = ? AND step <= ? "
+                      "ORDER BY step", (run_id, steps)).fetchall()
+
+
+def sweep_size(db: sqlite3.Connection, sweep: str) -> int:
+    """How many (label, seed) runs train-sweep ``sweep`` lists."""
+    return db.execute("SELECT COUNT(*) FROM pets_sweep_runs WHERE sweep = ?",
+                      (sweep,)).fetchone()[0]
+
+
+def all_evals(store: str | Path) -> list[tuple[str, str, str, int, dict, list]]:
+    """``[(run_id, agent, env, seed, config, [(step, mean_return)])]``: every stored run with
+    its evaluations, runs by env, agent, seed and evaluations by step."""
+    db = open_for_reading(store)
+    try:
+        runs = db.execute("SELECT run_id, agent, env, seed, config_json FROM pets_runs "
+                          "ORDER BY env, agent, seed").fetchall()
+        return [(run_id, agent, env, seed, json.loads(cfg), db.execute(
+                    "SELECT step, mean_return FROM pets_evals WHERE run_id=? ORDER BY step",
+                    (run_id,)).fetchall())
+                for run_id, agent, env, seed, cfg in runs]
+    finally:
+        db.close()
+
+
+def run_config(store: str | Path, run_id: str) -> dict | None:
+    """The stored config (``config_json``) of run ``run_id``; None if the store has no such run."""
+    db = open_for_reading(store)
+    try:
+        row = db.execute("SELECT config_json FROM pets_runs WHERE run_id=?", (run_id,)).fetchone()
+    finally:
+        db.close()
+    return None if row is None else json.loads(row[0])
+
+
+def record_diversity(store: str | Path, run_id: str, heights) -> None:
+    """Replace the run's rows of ``pets_diversity`` with ``heights`` (rollouts, steps), NaN
+    stored as NULL (one transaction)."""
+    import numpy as np
+
+    db = open_for_writing(store)  # refuses a file that is not a results store
+    db.isolation_level = ""
+    with db:
+        db.execute("CREATE TABLE IF NOT EXISTS pets_diversity (run_id TEXT NOT NULL, "
+                   "rollout INTEGER NOT NULL, step INTEGER NOT NULL, height REAL, "
+                   "PRIMARY KEY (run_id, rollout, step))")
+        db.execute("DELETE FROM pets_diversity WHERE run_id=?", (run_id,))
+        db.executemany("INSERT INTO pets_diversity VALUES (?,?,?,?)",
+                       [(run_id, r, t, None if np.isnan(h) else float(h))
+                        for (r, t), h in np.ndenumerate(heights)])
+    db.close()
+
+
+def diversity_runs(store: str | Path) -> dict[str, tuple[list, tuple | None]]:
+    """``{run_id: (rows, run)}`` for every run with ``pets_diversity`` rows: ``rows`` its
+    ``(rollout, step, height)`` (height None after a termination), ``run`` its ``(agent,
+    seed, config)`` or None for a run the store no longer lists; runs by id."""
+    db = open_for_reading(store)
+    out = {}
+    try:
+        for (run_id,) in db.execute("SELECT DISTINCT run_id FROM pets_diversity "
+                                    "ORDER BY run_id").fetchall():
+            rows = db.execute("SELECT rollout, step, height FROM pets_diversity WHERE run_id=?",
+                              (run_id,)).fetchall()
+            run = db.execute("SELECT agent, seed, config_json FROM pets_runs WHERE run_id=?",
+                             (run_id,)).fetchone()
+            out[run_id] = (rows, None if run is None else (run[0], run[1], json.loads(run[2])))
+    finally:
+        db.close()
+    return out
