@@ -1,4 +1,4 @@
-"""Faults beyond kill -9 on the theory side (lab.faults, lmclsvi.store, lmclsvi.sweep):
+"""Faults beyond kill -9 on the theory side (lab.faults, lab.store, lmclsvi.results, lmclsvi.sweep):
 a disk that fills during a write, a reader during a write, SIGTERM and a second Ctrl-C, and
 budgets the machine cannot hold. Each fault is injected at several points; what was
 committed before it must be intact and a rerun must complete it bit for bit.
