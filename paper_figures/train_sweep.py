@@ -1,7 +1,7 @@
 """``lmclsvi figures deep``: every figure of a ``lmclsvi train-sweep``, from the store or from the
 CSV it wrote; reads only.
 
-One figure per (study, env) of the sweep (``lmclsvi.train_sweep_results``: the presets' figures
+One figure per (study, env) of the sweep (``pets.sweep_results``: the presets' figures
 are one study per task, or one study whose ``env`` list is the tasks), one curve per agent
 label of the sweep file (``PETS-MBPO``, ``PETS-MBPO[n_chains=10]``, not run ids), drawn by
 the learning-curve figure's own plotter (``pets_learning_curves.plot``): every seed; mean ±
@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import NamedTuple, Optional
 
 from lab.validation import UsageError
-from lmclsvi.train_sweep_results import COLUMNS, evaluations, run_configs
+from pets.sweep_results import COLUMNS, evaluations, run_configs
 
 from .pets_learning_curves import describe, group_curves, plot, summary
 
