@@ -56,6 +56,34 @@ def _segment_argmax(owner: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, 
     return owner[best], best
 
 
+def _local_ascent(evaluate, owners: np.ndarray, a: np.ndarray, t: np.ndarray,
+                  ascent_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Projected gradient ascent of problems ``owners`` from ``a`` (n, dim) with steps ``t``
+    (n,), each doubled after an improvement and halved after a failure; only improvements are
+    kept. Returns (actions (n, dim), values (n,) attained there)."""
+    fa, ga, _ = evaluate(owners, a)
+    for _ in range(ascent_steps):
+        trial = np.clip(a + t[:, None] * ga, -1.0, 1.0)
+        ft, gt, _ = evaluate(owners, trial)
+        better = ft > fa
+        a[better], fa[better], ga[better] = trial[better], ft[better], gt[better]
+        t = np.where(better, 2.0 * t, 0.5 * t)
+    return a, fa
+
+
+def _within_budget(keep: np.ndarray, owner: np.ndarray, n_problems: int, n_children: int,
+                   max_cells: int) -> np.ndarray:
+    """``keep`` (cells,) with, when the children would exceed ``max_cells``, only the problems
+    with the fewest cubes going on."""
+    counts = np.bincount(owner[keep], minlength=n_problems) * n_children
+    if counts.sum() > max_cells:
+        order = np.argsort(counts, kind="stable")
+        allowed = np.zeros(n_problems, dtype=bool)
+        allowed[order[np.cumsum(counts[order]) <= max_cells]] = True
+        keep &= allowed[owner]
+    return keep
+
+
 def certified_maximize(evaluate_fn: Evaluate, *, n_problems: int, dim: int,
                        lipschitz: np.ndarray, tolerance: np.ndarray, max_depth: int = 48,
                        ascent_steps: int = 8, initial_cells: int = 64,
@@ -109,14 +137,8 @@ def certified_maximize(evaluate_fn: Evaluate, *, n_problems: int, dim: int,
         # Local refinement of the incumbent: projected gradient ascent from step 1/L, the step
         # doubled after an improvement and halved after a failure (only improvements are
         # kept, so the incumbent stays a value attained at an action in the box).
-        a, t = best_a[owners].copy(), step[owners].copy()
-        fa, ga, _ = evaluate(owners, a)
-        for _ in range(ascent_steps):
-            trial = np.clip(a + t[:, None] * ga, -1.0, 1.0)
-            ft, gt, _ = evaluate(owners, trial)
-            better = ft > fa
-            a[better], fa[better], ga[better] = trial[better], ft[better], gt[better]
-            t = np.where(better, 2.0 * t, 0.5 * t)
+        a, fa = _local_ascent(evaluate, owners, best_a[owners].copy(), step[owners].copy(),
+                              ascent_steps)
         offer(owners, a, fa)
 
         ub = f + half * np.abs(g).sum(axis=1) + 0.5 * curvature * dim * half ** 2
@@ -127,13 +149,8 @@ def certified_maximize(evaluate_fn: Evaluate, *, n_problems: int, dim: int,
         unfinished = np.zeros(n_problems, dtype=bool)
         unfinished[owners[gap > tolerance[owners]]] = True
 
-        keep = unfinished[owner] & (ub > best_v[owner])
-        counts = np.bincount(owner[keep], minlength=n_problems) * len(offsets)
-        if counts.sum() > max_cells:      # let the problems with the fewest cubes go on
-            order = np.argsort(counts, kind="stable")
-            allowed = np.zeros(n_problems, dtype=bool)
-            allowed[order[np.cumsum(counts[order]) <= max_cells]] = True
-            keep &= allowed[owner]
+        keep = _within_budget(unfinished[owner] & (ub > best_v[owner]), owner, n_problems,
+                              len(offsets), max_cells)
         if depth == max_depth or not keep.any():
             break
         # Split the surviving cubes into 2^dim children of half-width half/2.

@@ -1,0 +1,158 @@
+"""Exact checks of one claim at one point, and the local optimisers (L-BFGS-B on the violation)
+that move from a drawn point to a worse one. A ``Finding`` with ratio > 1 is a violation."""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy.optimize import minimize
+
+from ..constants import _Objective, _top_hessian_direction
+from ..core import LinearMDP
+
+SIMPLEX_TOLERANCE = 1e-9
+
+
+class Finding(NamedTuple):
+    """One evaluated point: ``ratio`` > 1 (or ``violated``) means the claim fails there.
+
+    ``where``: the point (family, parameters, seed, state, weight, actions); ``text``: both
+    sides of the inequality, with their exact float64 values.
+    """
+
+    violated: bool
+    ratio: float
+    where: str
+    text: str
+
+
+def _fmt(a) -> str:
+    return np.array2string(np.asarray(a), precision=6, separator=", ", max_line_width=10**6)
+
+
+def _q_and_grad(fm, x: int, a: np.ndarray, w: np.ndarray):
+    xs = np.full(len(a), x)
+    return fm.q_value(xs, a, w), fm.q_gradient(xs, a, w)
+
+
+def _lbfgs(fun, start: np.ndarray, iterations: int = 40) -> np.ndarray:
+    """L-BFGS-B on the box from ``start``; the start itself when that is no better."""
+    try:
+        res = minimize(lambda v: float(fun(v)), start, method="L-BFGS-B",
+                       bounds=[(-1.0, 1.0)] * len(start), options=dict(maxiter=iterations))
+        best = np.clip(res.x, -1.0, 1.0)
+    except (ValueError, FloatingPointError):
+        return start
+    return best if fun(best) < fun(start) else start
+
+
+def pl_point(mdp: LinearMDP, x: int, w: np.ndarray, mu: float, q_star: float,
+             a: np.ndarray, refine: bool = True) -> tuple[np.ndarray, Finding]:
+    """The PL inequality at the worst point near ``a``: 1/2 ||grad Q||^2 >= mu (Q* - Q)."""
+    fm = mdp.feature_map
+
+    def sides(b):
+        q, g = _q_and_grad(fm, x, b[None], w)
+        return 0.5 * float((g ** 2).sum()), mu * (q_star - float(q[0]))
+
+    if refine and mu > 0:
+        scale = 1.0 / (1.0 + abs(q_star))
+        a = _lbfgs(lambda b: scale * (lambda l, r: l - r)(*sides(b)), a)
+    lhs, rhs = sides(a)
+    slack = 1e-9 * (1.0 + abs(q_star))
+    ratio = rhs / lhs if lhs > 0 else (math.inf if rhs > slack else 0.0)
+    text = (f"1/2 ||grad Q||^2 = {lhs:.12g} {'<' if lhs < rhs else '>='} "
+            f"mu (Q* - Q) = {mu:.12g} * ({q_star:.12g} - {q_star - rhs / mu if mu else q_star:.12g})"
+            f" = {rhs:.12g}")
+    return a, Finding(lhs < rhs - slack, ratio, f"a={_fmt(a)}", text)
+
+
+def lipschitz_point(mdp: LinearMDP, x: int, w: np.ndarray, L: float, a: np.ndarray,
+                    b: np.ndarray, refine: bool = True) -> tuple[tuple, Finding]:
+    """The gradient-Lipschitz inequality at the worst pair found from (a, b): the drawn pair,
+    and pairs (a', a' + delta v) along the top Hessian direction v at the a' that L-BFGS-B
+    finds maximising the (central-difference) Hessian norm, started from the most curved point
+    on the segments from a to b and from a to the corner of a's orthant."""
+    obj = _Objective(mdp, int(x), w)
+    pairs = [(a, b)]
+    if refine:
+        # Start from the most curved of 33 points on the segment [a, b] and 33 on the segment
+        # from a to the corner of its orthant (two independent draws cross a narrow curved
+        # band far more often than one point falls in it; corners are where bounds bend).
+        t = np.linspace(0.0, 1.0, 33)[:, None]
+        corner = np.where(a >= 0, 1.0, -1.0)
+        segment = np.concatenate([a + t * (b - a), a + t * (corner - a)])
+        start = np.clip(segment[np.argmax(obj.hessian_norm(segment))], -1 + 1e-3, 1 - 1e-3)
+        top = _lbfgs(lambda v: -float(obj.hessian_norm(v[None])[0]), start)
+        top = np.clip(top, -1 + 1e-3, 1 - 1e-3)
+        v = _top_hessian_direction(obj, top)
+        pairs += [(top, np.clip(top + delta * v, -1, 1)) for delta in (1e-3, 1e-4, 1e-2)]
+    best = None
+    for p, q in pairs:
+        dist = float(np.linalg.norm(p - q))
+        if dist == 0.0:
+            continue
+        quotient = float(np.linalg.norm(obj.grad(p[None]) - obj.grad(q[None]))) / dist
+        if best is None or quotient > best[0]:
+            best = (quotient, p, q)
+    if best is None:
+        return (a, b), Finding(False, 0.0, f"a=b={_fmt(a)}", "a = b: nothing to compare")
+    quotient, p, q = best
+    ratio = quotient / L if L > 0 else (math.inf if quotient > 1e-12 else 0.0)
+    text = (f"||grad Q(a) - grad Q(b)|| / ||a - b|| = {quotient:.12g} "
+            f"{'>' if quotient > L else '<='} L = {L:.12g}")
+    return (p, q), Finding(quotient > L * (1 + 1e-9) + 1e-12, ratio,
+                           f"a={_fmt(p)}, b={_fmt(q)}", text)
+
+
+def max_point(mdp: LinearMDP, x: int, w: np.ndarray, best, a: np.ndarray,
+              refine: bool = True) -> tuple[np.ndarray, Finding]:
+    """Q at the best action found from ``a`` by L-BFGS-B vs the certified maximum of state x.
+
+    ``best``: ``maximize(w, states=[x])``. Also checks what the certificate rests on: its
+    action inside the box, its value attained there, its error a finite number >= 0.
+    """
+    fm = mdp.feature_map
+    action, value, error = best.actions[0], float(best.values[0]), float(best.error[0])
+    slack = 1e-9 * (1.0 + abs(value))
+    attained = float(fm.q_value(np.array([x]), action[None], w)[0])
+    if not (np.all(np.abs(action) <= 1.0) and math.isfinite(error) and error >= 0
+            and abs(attained - value) <= slack):
+        return a, Finding(True, math.inf, f"maximize's action {_fmt(action)}",
+                          f"certificate is malformed: value {value:.12g}, Q there "
+                          f"{attained:.12g}, error {error!r}")
+    if refine:
+        def neg(b):
+            q, g = _q_and_grad(fm, x, b[None], w)
+            return -float(q[0]), -g[0]
+        try:
+            res = minimize(neg, a, jac=True, method="L-BFGS-B", bounds=[(-1.0, 1.0)] * len(a),
+                           options=dict(maxiter=60))
+            cand = np.clip(res.x, -1.0, 1.0)
+            if neg(cand)[0] < neg(a)[0]:
+                a = cand
+        except (ValueError, FloatingPointError):
+            pass
+    q = float(fm.q_value(np.array([x]), a[None], w)[0])
+    ratio = (q - value) / (error + slack)
+    text = (f"Q(a) = {q:.12g} {'>' if q > value + error else '<='} certified max + error = "
+            f"{value:.12g} + {error:.3g} (maximize's action {_fmt(action)})")
+    return a, Finding(q > value + error + slack, ratio, f"a={_fmt(a)}", text)
+
+
+def valid_point(mdp: LinearMDP, x: int, a: np.ndarray) -> Finding:
+    """phi(x, a) on the simplex, P_h(.|x, a) a distribution and r_h(x, a) in [0, 1], every h."""
+    phi = np.asarray(mdp.features(np.array([x]), a[None]))[0]
+    P = phi @ mdp.mu                                                     # (H, S)
+    r = mdp.theta @ phi                                                  # (H,)
+    excess = max(float(np.abs(phi.sum() - 1.0)), float(-phi.min()), float(-P.min()),
+                 float(np.abs(P.sum(axis=1) - 1.0).max()), float(-r.min()), float(r.max() - 1.0))
+    if not np.all(np.isfinite(phi)):
+        excess = math.inf
+    text = (f"phi sums to {phi.sum():.15g} (min {phi.min():.3g}); P rows sum to "
+            f"[{P.sum(axis=1).min():.15g}, {P.sum(axis=1).max():.15g}]; r in "
+            f"[{r.min():.6g}, {r.max():.6g}]")
+    return Finding(excess > SIMPLEX_TOLERANCE, excess / SIMPLEX_TOLERANCE, f"a={_fmt(a)}", text)
+

@@ -1,0 +1,107 @@
+"""Hypothesis strategies over a registered family: parameter dicts, members, states, actions and
+weight vectors (module docstring of ``synthetic_mdps.testing``)."""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import hypothesis
+import numpy as np
+from hypothesis import strategies as st
+
+from ..core import InvalidMDPError, LinearMDP
+from ..planning import optimal_values
+from ..registry import family_params, make
+from ..derived_map import FamilyDefect
+
+# Size caps of drawn instances (a parameter's own range is used below its cap).
+SMALL = dict(n_states=4, feature_dim=8, action_dim=2, horizon=3)
+
+
+def _param_strategy(p, cap=None):
+    high = p.high if cap is None else max(p.low, min(p.high, cap))
+    if p.integer:
+        return st.integers(int(math.ceil(p.low)), int(math.floor(high)))
+    return st.floats(p.low, high, allow_nan=False, allow_infinity=False)
+
+
+def family_parameters(family: str, caps: dict | None = None, **fixed) -> st.SearchStrategy:
+    """Parameter dicts of ``family``: each drawn as its default or over its range.
+
+    ``fixed`` values (a value or a strategy) replace a parameter's draw; size parameters are
+    drawn up to ``caps`` (default ``SMALL``). A None entry means "the default" (``make``
+    resolves it, so a default that depends on other parameters stays consistent).
+    """
+    spec = family_params(family)
+    caps = SMALL if caps is None else caps
+    unknown = sorted(set(fixed) - set(spec))
+    if unknown:
+        raise InvalidMDPError(f"unknown parameter {unknown[0]!r} for family {family!r}; "
+                              f"allowed: {', '.join(spec)}")
+    parts = {}
+    for key, p in spec.items():
+        if key in fixed:
+            value = fixed[key]
+            parts[key] = value if isinstance(value, st.SearchStrategy) else st.just(value)
+        elif key in caps:
+            parts[key] = _param_strategy(p, caps[key])
+        else:
+            parts[key] = st.one_of(st.none(), _param_strategy(p))
+    return st.fixed_dictionaries(parts)
+
+
+@functools.lru_cache(maxsize=64)
+def _instance(family: str, params: tuple, seed: int) -> LinearMDP:
+    return make(family, seed=seed, **{k: v for k, v in params if v is not None})
+
+
+@functools.lru_cache(maxsize=64)
+def _plan(family: str, params: tuple, seed: int):
+    return optimal_values(_instance(family, params, seed))
+
+
+def _frozen(params: dict) -> tuple:
+    return tuple(sorted(params.items()))
+
+
+@st.composite
+def instances(draw, family: str, caps: dict | None = None, **fixed) -> LinearMDP:
+    """Members of ``family`` over its parameter ranges (``family_parameters``) and seeds.
+
+    Parameter combinations the family refuses (``InvalidMDPError``) are rejected; a defect of
+    the family itself (``FamilyDefect``: off the simplex, not differentiable, ...) is raised.
+    """
+    params = draw(family_parameters(family, caps, **fixed))
+    seed = draw(st.integers(0, 2**31 - 1))
+    try:
+        return _instance(family, _frozen(params), seed)
+    except FamilyDefect:
+        raise
+    except InvalidMDPError:
+        hypothesis.reject()
+
+
+def states(mdp: LinearMDP) -> st.SearchStrategy:
+    return st.integers(0, mdp.n_states - 1)
+
+
+def actions(mdp: LinearMDP) -> st.SearchStrategy:
+    """Actions in the box ``[-1, 1]^m`` (Hypothesis favours the faces and corners)."""
+    m = mdp.action_dim
+    return st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=m, max_size=m) \
+        .map(lambda v: np.array(v, dtype=np.float64))
+
+
+def weights(mdp: LinearMDP, plan=None, optimal_only: bool = False) -> st.SearchStrategy:
+    """Weight vectors (d,): the optimal Q-weights w*_h of the instance (first, so shrinking
+    goes there) or, unless ``optimal_only``, uniform in [-H, H]^d."""
+    plan = optimal_values(mdp) if plan is None else plan
+    optimal = st.integers(0, mdp.horizon - 1).map(lambda h: plan.Q_weights[h].copy())
+    if optimal_only:
+        return optimal
+    H, d = mdp.horizon, mdp.feature_dim
+    uniform = st.lists(st.floats(-H, H, allow_nan=False), min_size=d, max_size=d) \
+        .map(lambda v: np.array(v, dtype=np.float64))
+    return st.one_of(optimal, uniform)
+
