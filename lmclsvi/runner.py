@@ -31,7 +31,8 @@ from synthetic_mdps import (InvalidMDPError, LinearMDP, optimal_values,
                             pl_condition_number)
 
 from . import theory
-from .agents import Constants, make_agent, start_rule
+from .agents import Constants, make_agent
+from .backward_pass import start_rule
 from .config import AgentConfig, ConfigError, check_theory_applies
 from lab.faults import human_bytes, machine_memory
 from .linear_env import LinearEnv
@@ -126,7 +127,9 @@ def _ucb_beta(cfg: AgentConfig, H: int, d: int, K: int) -> float:
     return cfg.ucb_scale * d * H * math.sqrt(math.log(3 * d * H * K))
 
 
-def _chunk_size(n_episodes: int) -> int:
+def chunk_size(n_episodes: int) -> int:
+    """Episodes per call of a run's compiled program (the chunks ``RunResult.chunk_seconds``
+    times)."""
     return max(1, min(n_episodes, 100))
 
 
@@ -143,8 +146,10 @@ _PROGRAMS: "OrderedDict[tuple, Callable]" = OrderedDict()
 MAX_PROGRAMS = 64
 
 
-def _agent(env: LinearEnv, cfg: AgentConfig, inputs: ProgramInputs, record_policies: bool,
-           naive_episodes: int):
+def program_agent(env: LinearEnv, cfg: AgentConfig, inputs: ProgramInputs,
+                  record_policies: bool, naive_episodes: int):
+    """The agent a compiled program runs (``agents.make_agent`` on ``inputs``' constants); with
+    ``naive_episodes``, on the naive full-history regression of that many episodes."""
     regression = None
     if naive_episodes:
         from .naive import FullHistory
@@ -160,7 +165,7 @@ def program_key(mdp: LinearMDP, cfg: AgentConfig, record_policies: bool = False,
     return (LinearEnv(mdp).structure(), cfg.program_config(), record_policies, naive_episodes)
 
 
-def _chunk_program(env: LinearEnv, cfg: AgentConfig, record_policies: bool,
+def chunk_program(env: LinearEnv, cfg: AgentConfig, record_policies: bool,
                    naive_episodes: int, use_jit: bool = True, instances: bool = False) -> Callable:
     """``program(inputs, states, keys, k0, length) -> (states, outputs)``: episodes
     k0..k0+length-1 of every seed (vmapped) from ``states``. Everything numeric is in
@@ -170,7 +175,8 @@ def _chunk_program(env: LinearEnv, cfg: AgentConfig, record_policies: bool,
     cfg = cfg.program_config()
 
     def program(inputs: ProgramInputs, states, keys, k0, length):
-        agent = _agent(env.with_arrays(inputs.env), cfg, inputs, record_policies, naive_episodes)
+        agent = program_agent(env.with_arrays(inputs.env), cfg, inputs, record_policies,
+                              naive_episodes)
 
         def one_seed(state, key_data):
             seed_key = jax.random.wrap_key_data(key_data)
@@ -293,11 +299,12 @@ def _run_batch(mdps, cfg, n_episodes, seeds, record_policies, progress, use_jit,
     v_stars = [float(p.V[0, m.initial_state]) for m, p in zip(mdps, plans)]
     each = [ProgramInputs(e.arrays(), c, v) for e, c, v in zip(envs, consts, v_stars)]
     naive_episodes = n_episodes if naive_reference else 0
-    program = _chunk_program(envs[0], cfg, record_policies, naive_episodes, use_jit, instances)
+    program = chunk_program(envs[0], cfg, record_policies, naive_episodes, use_jit, instances)
     keys = jnp.stack([jax.random.key_data(jax.random.key(s)) for s in seeds])
 
     def initial(inputs):
-        init = _agent(envs[0], cfg.program_config(), inputs, record_policies, naive_episodes).init
+        init = program_agent(envs[0], cfg.program_config(), inputs, record_policies,
+                             naive_episodes).init
         return jax.vmap(lambda kd: init(jax.random.wrap_key_data(kd)))(keys)
 
     if instances:
@@ -310,7 +317,7 @@ def _run_batch(mdps, cfg, n_episodes, seeds, record_policies, progress, use_jit,
     start = time.perf_counter()
     if not instances:
         state = initial(inputs)
-    chunk = _chunk_size(n_episodes)
+    chunk = chunk_size(n_episodes)
     outputs, chunk_seconds = [], []
     name = f"{len(mdps)} instances of {mdps[0].family}" if instances else mdps[0].family
     with tqdm(total=int(n_episodes), disable=not progress, unit="ep",

@@ -212,7 +212,7 @@ def test_step_size_at_the_stability_limit_raises_even_when_the_iterate_is_finite
 
 
 # --------------------------------------------------------------------------------------
-# Tests that kill the mutants of issue 9, for both samplers: the warm start (a), the theory
+# Tests that kill three mutants of Algorithm 3, for both samplers: the warm start (a), the theory
 # step size eta_k = 1/(4 lambda_max) (b), the clip at exactly H - h + 1 (c).
 # --------------------------------------------------------------------------------------
 

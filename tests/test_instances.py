@@ -8,7 +8,7 @@ import pytest
 
 import lmclsvi
 import synthetic_mdps as sm
-from lmclsvi import analysis
+from lmclsvi import analysis, exponents
 from lmclsvi.cli import main
 from lmclsvi.store import config_hash
 from lmclsvi.sweepfile import SweepFileError, load
@@ -104,13 +104,13 @@ def test_hierarchical_bootstrap_carries_the_spread_between_instances():
     rng = np.random.default_rng(0)
     effects = rng.normal(10.0, 2.0, 16)
     values = np.repeat(effects[:, None, None], 4, axis=1)                 # (16, 4, 1)
-    value, (lo, hi) = analysis.hierarchical_bootstrap(values, lambda c: c[0])
+    value, (lo, hi) = exponents.hierarchical_bootstrap(values, lambda c: c[0])
     assert value == pytest.approx(effects.mean())
     half = 1.96 * effects.std() / np.sqrt(16)
     assert (hi - lo) / 2 == pytest.approx(half, rel=0.2)
-    assert analysis.bootstrap_ci(values[0, :, 0]) == (effects[0], effects[0])
+    assert exponents.bootstrap_ci(values[0, :, 0]) == (effects[0], effects[0])
     flat = np.full((16, 4, 1), 3.0)
-    assert analysis.hierarchical_bootstrap(flat, lambda c: c[0]) == (3.0, (3.0, 3.0))
+    assert exponents.hierarchical_bootstrap(flat, lambda c: c[0]) == (3.0, (3.0, 3.0))
 
 
 def test_settings_gather_instances_and_crossovers_follow_the_curves():

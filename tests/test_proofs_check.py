@@ -1,7 +1,7 @@
 """proofs_check: every check's negative control fails, the positive case holds, and the CLI's
 exit codes and report files.
 
-The negative controls are the issue's: a wrong covariance formula for Prop. C.1, a non-PL
+The negative controls: a wrong covariance formula for Prop. C.1, a non-PL
 function for Prop. C.3, correlated chains for Theorem C.11; and, where it is cheap, a wrong
 constant or a broken assumption for the others. Each must turn the verdict to "fails".
 """

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lmclsvi import analysis
+from lmclsvi import analysis, exponents
 from lmclsvi.presets import PRESETS, preset
 from lmclsvi.store import RunRecord, config_hash
 
@@ -39,11 +39,11 @@ def test_mean_curve_exponent_recovers_power_laws_and_its_ci_narrows_with_seeds()
 
 
 def test_curve_episodes_are_log_spaced_over_the_last_fifteen_sixteenths():
-    k = analysis.curve_episodes(8000)
-    assert k[0] == 500 and k[-1] == 8000 and len(k) == analysis.CURVE_POINTS
+    k = exponents.curve_episodes(8000)
+    assert k[0] == 500 and k[-1] == 8000 and len(k) == exponents.CURVE_POINTS
     ratios = k[1:] / k[:-1]
     assert np.allclose(ratios, ratios[0], rtol=1e-2)
-    assert list(analysis.curve_episodes(3)) == [2, 3] and list(analysis.curve_episodes(2)) == [1, 2]
+    assert list(exponents.curve_episodes(3)) == [2, 3] and list(exponents.curve_episodes(2)) == [1, 2]
 
 
 def test_ratio_falls_flag_and_lower_bound_verdicts():
@@ -61,7 +61,7 @@ def test_ratio_falls_flag_and_lower_bound_verdicts():
     assert s["exponent"] == pytest.approx(1.2, abs=0.02) and s["lower_bound"] == 1.0
     assert "between the lower bound's 1 and the theorem's 1.5" in s["verdict"]
     assert s["ratio_falls"] is True and len(s["ratio_to_bound"]) == 4
-    assert analysis.rate_verdict(0.7, (0.6, 0.8), 1.5, 1.0).startswith("below the theorem's 1.5 and")
+    assert exponents.rate_verdict(0.7, (0.6, 0.8), 1.5, 1.0).startswith("below the theorem's 1.5 and")
 
 
 @pytest.mark.parametrize("name", ["scaling", "scaling-smoke"])
@@ -85,7 +85,7 @@ def test_proof_beta_rule_is_the_fixed_point_of_the_proofs_equation():
         c = theory.c_delta(0.5, beta, H, K, d)
         assert 1 / math.sqrt(beta) == pytest.approx(10 * H * math.sqrt(d) * c + 8 / 3, rel=1e-10)
         ratio = theory.inverse_temperature(0.5, H, K, d, "sqrt") / beta
-        assert 100 < ratio < 130                                  # issue 10: about 110-124x
+        assert 100 < ratio < 130                                  # about 110-124x at these sizes
     assert theory.inverse_temperature(0.5, 3, 6, 4, "proof") == pytest.approx(2.09e-5, rel=1e-2)
     AgentConfig(mode="theory", beta_rule="proof")
     with pytest.raises(ValueError, match="beta_rule must be one of sqrt, literal, proof"):
@@ -160,7 +160,7 @@ def test_per_episode_and_exponent_figures_draw_from_records(tmp_path):
 
 @pytest.mark.slow
 def test_scaling_smoke_gives_algorithm3_a_sqrt_T_exponent_on_pl_curved(tmp_path):
-    """Issue 10's acceptance check: lmclsvi sweep scaling-smoke, then the report's T-exponent of
+    """The scaling study's acceptance check: lmclsvi sweep scaling-smoke, then the report's T-exponent of
     Algorithm 3 on pl-curved lies in [0.3, 0.7] (every estimator), eps-greedy's above it."""
     from lmclsvi.store import Store
     from lmclsvi.sweep import run_sweep
