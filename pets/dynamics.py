@@ -38,11 +38,16 @@ the five layers, Adam 1e-3, batch 256, holdout ratio 0.2 capped at 5000, stop af
 elites by holdout MSE.
 
 POMP reuses ``Dynamics.mean_step`` (differentiable in ``(s, a)``) and ``predict``.
+
+The model step that rollouts take is ``elite_step`` (sample a uniformly drawn elite's
+Gaussian); ``Dynamics(..., model_step=f)`` replaces it, e.g. by ``functools.partial(elite_step,
+noise=False)`` (the drawn elite's mean, MBPO's ``deterministic`` switch) or by the true
+dynamics, for diagnostics (``benchmarks/mbpo_ip_diagnosis.py``).
 """
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple, Optional
+from typing import Callable, NamedTuple, Optional
 
 import flax.linen as nn
 import jax
@@ -54,7 +59,7 @@ from lab import validation as v
 from .precision import jit
 
 __all__ = ["DynamicsConfig", "DynamicsState", "Normaliser", "GaussianMLP", "Dynamics",
-           "FitInfo", "split_holdout"]
+           "FitInfo", "elite_step", "split_holdout"]
 
 F32 = jnp.float32
 
@@ -202,10 +207,15 @@ class Dynamics:
       obs_dim: d.
       act_dim: m.
       capacity: the largest dataset ``train`` will see (rows); fixes its compiled shapes.
+      model_step: the model step of rollouts, ``(dynamics, state, key, obs (B, d), action
+        (B, m)) -> (next_obs (B, d), reward (B,), member (B,) int32)``, traced inside the
+        rollout program; None (the default) is ``elite_step``.
     """
 
-    def __init__(self, config: DynamicsConfig, obs_dim: int, act_dim: int, capacity: int):
+    def __init__(self, config: DynamicsConfig, obs_dim: int, act_dim: int, capacity: int,
+                 model_step: Optional[Callable] = None):
         self.config = config
+        self.model_step = elite_step if model_step is None else model_step
         self.obs_dim, self.act_dim = obs_dim, act_dim
         self.in_dim, self.out_dim = obs_dim + act_dim, obs_dim + 1
         self.capacity = int(capacity)
@@ -253,22 +263,8 @@ class Dynamics:
             state.params, state.norm, obs, action)
 
     def _sample_step(self, state: DynamicsState, key, obs, action):
-        """MBPO's model step: each row draws one elite uniformly and samples its Gaussian.
-
-        Args:
-          obs: (B, d); action: (B, m).
-
-        Returns:
-          (next_obs (B, d), reward (B,), member (B,) int32 used per row).
-        """
-        k_member, k_noise = jax.random.split(key)
-        mu, logvar = self._predict(state, obs, action)
-        B = obs.shape[0]
-        pick = jax.random.randint(k_member, (B,), 0, state.elites.shape[0], jnp.int32)
-        member = state.elites[pick]
-        mu, logvar = mu[member, jnp.arange(B)], logvar[member, jnp.arange(B)]
-        y = mu + jnp.exp(0.5 * logvar) * jax.random.normal(k_noise, mu.shape, F32)
-        return obs + y[:, 1:], y[:, 0], member
+        """The rollouts' model step (``model_step``; by default ``elite_step``)."""
+        return self.model_step(self, state, key, obs, action)
 
     # -- training ----------------------------------------------------------------------
 
@@ -372,3 +368,24 @@ class Dynamics:
             k = min(len(tr), m)
             HX[:k], HY[:k], HM[:k] = x[tr[:k]], y[tr[:k]], 1.0
         return self._fit(state, key, X, Y, jnp.int32(len(tr)), HX, HY, HM, norm)
+
+
+def elite_step(dynamics: Dynamics, state: DynamicsState, key, obs, action, *,
+               noise: bool = True):
+    """MBPO's model step: each row draws one elite uniformly and samples its Gaussian (with
+    ``noise=False``, takes its mean: the same elites drawn from the same key).
+
+    Args:
+      obs: (B, d); action: (B, m).
+
+    Returns:
+      (next_obs (B, d), reward (B,), member (B,) int32 used per row).
+    """
+    k_member, k_noise = jax.random.split(key)
+    mu, logvar = dynamics._predict(state, obs, action)
+    B = obs.shape[0]
+    pick = jax.random.randint(k_member, (B,), 0, state.elites.shape[0], jnp.int32)
+    member = state.elites[pick]
+    mu, logvar = mu[member, jnp.arange(B)], logvar[member, jnp.arange(B)]
+    y = mu + jnp.exp(0.5 * logvar) * jax.random.normal(k_noise, mu.shape, F32) if noise else mu
+    return obs + y[:, 1:], y[:, 0], member
