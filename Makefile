@@ -8,7 +8,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-dev
 EXAMPLE := examples/user_families
 
-.PHONY: demo test test-slow clean
+.PHONY: demo test test-slow benchmarks-doc clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +26,10 @@ test: $(STAMP)
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
+
+# docs/benchmarks.md from the benchmark scripts' JSON (docs/benchmarks/*.json) and its prose.
+benchmarks-doc:
+	$(PYTHON) benchmarks/render.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info $(EXAMPLE)/*.egg-info

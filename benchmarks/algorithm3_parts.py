@@ -25,11 +25,11 @@ The ratio column is 16 seeds over 1; the goal is <= 4 for a whole episode.
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
 
+import harness
 import synthetic_mdps as sm
 from lmclsvi import lmc
 from lmclsvi.action_search import ActionSearchConfig, greedy_actions, project
@@ -111,17 +111,23 @@ def parts(n_seeds: int, ascent_steps: int, reps: int) -> dict[str, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = harness.parser(__doc__)
     parser.add_argument("--ascent-steps", type=int, default=50, help="t* (default 50)")
     parser.add_argument("--reps", type=int, default=200)
     args = parser.parse_args()
+    with harness.Run("algorithm3_parts", args) as run:
+        compare(args, run)
+
+
+def compare(args, run: harness.Run) -> None:
     one, many = (parts(n, args.ascent_steps, args.reps) for n in (1, 16))
     if one.keys() != many.keys():      # "[other bits]" at one seed count only
         many = dict(zip(one, many.values()))
     print(f"pl-bump S=20 d=8 m=2 H=10, t* = {args.ascent_steps}; CPU microseconds per episode")
     print(f"{'part':32s} {'1 seed':>10s} {'16 seeds':>10s} {'ratio':>7s}")
     for name in one:
+        run.row("parts", part=name, one_seed_us=one[name], sixteen_seeds_us=many[name],
+                ratio=many[name] / one[name])
         print(f"{name:32s} {one[name]:10.1f} {many[name]:10.1f} {many[name] / one[name]:7.1f}")
     steps = SIZE["horizon"] * args.ascent_steps
     print(f"ascent per iteration: {one['ascent (H steps)'] / steps:.2f} us (1 seed), "

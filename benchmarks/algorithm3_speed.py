@@ -20,7 +20,6 @@ The sweep before/after row is ``benchmarks/sweep_speed.py``.
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import subprocess
@@ -30,11 +29,18 @@ import time
 
 import numpy as np
 
+import harness
 import lmclsvi
 import synthetic_mdps as sm
 
 SIZE = dict(n_states=20, feature_dim=8, action_dim=2, horizon=10)
 SECTIONS = ("flat", "samplers", "seeds", "compile", "naive")
+
+
+def emit(run: harness.Run, what: str, measured: str, goal: str, **numbers) -> None:
+    """One row of the table: printed as markdown and kept (with its numbers) for the JSON."""
+    run.row("rows", what=what, measured=measured, goal=goal, numbers=numbers)
+    print(f"| {what} | {measured} | {goal} |", flush=True)
 
 
 def mdp(seed=0):
@@ -86,14 +92,18 @@ def first_second(cache: str) -> list[float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = harness.parser(__doc__)
     parser.add_argument("--quick", action="store_true",
                         help="K / 10 everywhere, at least 300 (a smoke run)")
     parser.add_argument("--skip-long", action="store_true", help="leave out K = 8000")
     parser.add_argument("--only", choices=SECTIONS, nargs="+", default=SECTIONS,
                         help="run only these sections (default: all)")
     args = parser.parse_args()
+    with harness.Run("algorithm3_speed", args) as run:
+        sections(args, run)
+
+
+def sections(args, run: harness.Run) -> None:
     scale = 10 if args.quick else 1
 
     def kq(K):
@@ -108,77 +118,82 @@ def main() -> None:
             res, _ = timed(default, kq(K), n)
             e, late = ms(res, "early"), ms(res, "late")
             J = res.diagnostics["lmc_steps"]
-            print(f"| default config, {n} seed{'s' * (n > 1)}, K={kq(K)} | {e:.2f} ms/episode "
-                  f"early, {late:.2f} late ({late / e:.2f}x; J_k {int(J[:, 0].max())} -> "
-                  f"{int(J[:, -1].max())}) | late <= 1.5x early"
-                  f"{', <= 2 ms/episode' if n == 1 else ''} |", flush=True)
+            emit(run, f"default config, {n} seed{'s' * (n > 1)}, K={kq(K)}",
+                 f"{e:.2f} ms/episode early, {late:.2f} late ({late / e:.2f}x; J_k "
+                 f"{int(J[:, 0].max())} -> {int(J[:, -1].max())})",
+                 f"late <= 1.5x early{', <= 2 ms/episode' if n == 1 else ''}",
+                 seeds=n, K=kq(K), early_ms=e, late_ms=late)
     if "flat" in args.only:
-        theory_row(kq)
+        theory_row(run, kq)
     if "samplers" in args.only:
-        sampler_rows(kq)
+        sampler_rows(run, kq)
     if "seeds" in args.only:
-        seed_rows(kq, default)
+        seed_rows(run, kq, default)
     if "compile" in args.only:
-        compile_rows()
+        compile_rows(run)
     if "naive" in args.only:
-        naive_rows(kq)
+        naive_rows(run, kq)
 
 
-def theory_row(kq) -> None:
+def theory_row(run: harness.Run, kq) -> None:
     res, _ = timed(lmclsvi.AgentConfig(mode="theory"), kq(1000), 1)
     e, late = ms(res, "early"), ms(res, "late")
     J = res.diagnostics["lmc_steps"]
-    print(f"| theory mode, 1 seed, K={kq(1000)} | {e:.2f} ms/episode early, {late:.2f} late "
-          f"({late / e:.2f}x; J_k up to {int(J.max())}) | flat, same as tuned |", flush=True)
+    emit(run, f"theory mode, 1 seed, K={kq(1000)}",
+         f"{e:.2f} ms/episode early, {late:.2f} late ({late / e:.2f}x; J_k up to {int(J.max())})",
+         "flat, same as tuned", K=kq(1000), early_ms=e, late_ms=late)
 
 
-def sampler_rows(kq) -> None:
+def sampler_rows(run: harness.Run, kq) -> None:
     for J in (20, 200, 2000):
         row = {}
         for sampler in ("exact-law", "chain"):
             cfg = lmclsvi.AgentConfig(lmc_steps=J, ascent_steps=20, lmc_sampler=sampler)
             res, cpu = timed(cfg, kq(300) if J < 2000 else kq(200), 1)
             row[sampler] = steady(res, cpu)[0]
-        print(f"| J={J}, t*=20, 1 seed: exact-law vs chain | {row['exact-law']:.2f} vs "
-              f"{row['chain']:.2f} ms/episode ({row['chain'] / row['exact-law']:.1f}x) | "
-              f"exact-law flat in J |", flush=True)
+        emit(run, f"J={J}, t*=20, 1 seed: exact-law vs chain",
+             f"{row['exact-law']:.2f} vs {row['chain']:.2f} ms/episode "
+             f"({row['chain'] / row['exact-law']:.1f}x)", "exact-law flat in J",
+             J=J, exact_law_ms=row["exact-law"], chain_ms=row["chain"])
 
 
-def seed_rows(kq, default) -> None:
+def seed_rows(run: harness.Run, kq, default) -> None:
     for name, cfg in (("default config", default),
                       ("J=20, t*=20, exact-law", lmclsvi.AgentConfig(lmc_steps=20, ascent_steps=20)),
                       ("J=20, t*=20, chain", lmclsvi.AgentConfig(lmc_steps=20, ascent_steps=20,
                                                                  lmc_sampler="chain"))):
         one = steady(*timed(cfg, kq(500), 1))
         many = steady(*timed(cfg, kq(500), 16))
-        print(f"| 16 seeds / 1 seed, {name} | wall {many[0]:.2f} / {one[0]:.2f} ms/episode = "
-              f"{many[0] / one[0]:.1f}x; CPU {many[1]:.2f} / {one[1]:.2f} = "
-              f"{many[1] / one[1]:.1f}x | <= 4x |", flush=True)
+        emit(run, f"16 seeds / 1 seed, {name}",
+             f"wall {many[0]:.2f} / {one[0]:.2f} ms/episode = {many[0] / one[0]:.1f}x; CPU "
+             f"{many[1]:.2f} / {one[1]:.2f} = {many[1] / one[1]:.1f}x", "<= 4x",
+             wall_ms=[many[0], one[0]], cpu_ms=[many[1], one[1]])
 
 
-def compile_rows() -> None:
+def compile_rows(run: harness.Run) -> None:
     off = first_second("off")
     with tempfile.TemporaryDirectory() as cache:
         cold = first_second(cache)
         warm = first_second(cache)
-    print(f"| first vs second `run` call, same shapes, K=200 (one process, no persistent "
-          f"cache) | {off[0]:.2f} s vs {off[1]:.2f} s ({100 * off[1] / off[0]:.0f}%) | "
-          f"second <= 10% of first |")
-    print(f"| first `run` call of a process, cold vs warm persistent cache | {cold[0]:.2f} s vs "
-          f"{warm[0]:.2f} s ({100 * warm[0] / cold[0]:.0f}%) | a second process compiles "
-          f"nothing |", flush=True)
+    emit(run, "first vs second `run` call, same shapes, K=200 (one process, no persistent "
+         "cache)", f"{off[0]:.2f} s vs {off[1]:.2f} s ({100 * off[1] / off[0]:.0f}%)",
+         "second <= 10% of first", first_s=off[0], second_s=off[1])
+    emit(run, "first `run` call of a process, cold vs warm persistent cache",
+         f"{cold[0]:.2f} s vs {warm[0]:.2f} s ({100 * warm[0] / cold[0]:.0f}%)",
+         "a second process compiles nothing", cold_s=cold[0], warm_s=warm[0])
 
 
-def naive_rows(kq) -> None:
+def naive_rows(run: harness.Run, kq) -> None:
     K = kq(2000)
     for sampler in ("chain", "exact-law"):
         cfg = lmclsvi.AgentConfig(lmc_steps=20, ascent_steps=1, lmc_sampler=sampler)
         fast = lmclsvi.run(mdp(), cfg, K, seeds=[0], progress=False)
         naive = lmclsvi.run(mdp(), cfg, K, seeds=[0], progress=False, naive_reference=True)
         same = np.allclose(fast.regret, naive.regret, rtol=0, atol=1e-8)
-        print(f"| sufficient statistics vs naive full-history recomputation, K={K}, J=20, "
-              f"t*=1, {sampler} | {steady(naive, 0)[0] / steady(fast, 0)[0]:.1f}x faster, "
-              f"regrets agree: {same} | (>= 50x with the chain before) |", flush=True)
+        speedup = steady(naive, 0)[0] / steady(fast, 0)[0]
+        emit(run, f"sufficient statistics vs naive full-history recomputation, K={K}, J=20, "
+             f"t*=1, {sampler}", f"{speedup:.1f}x faster, regrets agree: {same}",
+             "(>= 50x with the chain before)", speedup=speedup, regrets_agree=bool(same))
 
 
 if __name__ == "__main__":

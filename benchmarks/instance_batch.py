@@ -13,11 +13,11 @@ of a stored run's hash.
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
 
+import harness
 import lmclsvi
 import synthetic_mdps as sm
 
@@ -26,12 +26,16 @@ AGENTS = {"lmc-lsvi": dict(agent="lmc-lsvi", lmc_steps=20, ascent_steps=20, inve
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = harness.parser(__doc__)
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--instances", type=int, default=8)
     parser.add_argument("--seeds", type=int, default=4)
     args = parser.parse_args()
+    with harness.Run("instance_batch", args) as run:
+        compare(args, run)
+
+
+def compare(args, run: harness.Run) -> None:
     mdps = [sm.make("pl-curved", seed=i, feature_dim=4, horizon=5, optimum_offset=0.7,
                     reward_noise="bernoulli") for i in range(args.instances)]
     seeds = list(range(args.seeds))
@@ -46,6 +50,9 @@ def main() -> None:
         batch = lmclsvi.run_instances(mdps, cfg, args.episodes, seeds=seeds, progress=False)
         batched = time.perf_counter() - start
         diff = max(float(np.abs(a.regret - b.regret).max()) for a, b in zip(each, batch))
+        run.row("instances", agent=name, instances=args.instances, seeds=args.seeds,
+                episodes=args.episodes, per_instance_s=per_instance, batched_s=batched,
+                speedup=per_instance / batched, max_regret_difference=diff)
         print(f"{name:10s} {args.instances} instances x {args.seeds} seeds x {args.episodes} "
               f"episodes: per instance {per_instance:6.2f} s, batched {batched:6.2f} s "
               f"({per_instance / batched:.2f}x), largest regret difference {diff:.1e}", flush=True)

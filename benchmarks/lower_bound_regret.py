@@ -1,6 +1,6 @@
 """Is ``lower-bound`` hard in the intended way? Exact regret of simple policies, and of learners.
 
-    .venv/bin/python benchmarks/lower_bound_regret.py [--json out.json]
+    .venv/bin/python benchmarks/lower_bound_regret.py [--json PATH]
     .venv/bin/python benchmarks/lower_bound_regret.py --learners [--instances 4 --seeds 2]
 
 Part 1 (exact, seconds). For a grid of (d, H) at two fixed budgets K, at the family's defaults (gap_scale c = 1,
@@ -24,13 +24,12 @@ study, to size it.
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import time
 
 import numpy as np
 
+import harness
 import synthetic_mdps as sm
 from synthetic_mdps.families.lower_bound import WAIT, regret_bounds, signs
 
@@ -151,8 +150,7 @@ def exponents(rows: list[dict]) -> list[dict]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = harness.parser(__doc__)
     parser.add_argument("--instances", type=int, default=4, help="drawn sign tables per setting")
     parser.add_argument("--seeds", type=int, default=2, help="agent seeds (--learners)")
     parser.add_argument("--learners", action="store_true", help="also run the learners (minutes)")
@@ -163,18 +161,20 @@ def main() -> None:
         help="d:H:K triples for --learners (K the budget, run in full)")
     parser.add_argument("--gap-scale", type=float, default=2.0, help="c of the instances")
     parser.add_argument("--beta", type=float, default=1.0, help="Algorithm 3's inverse temperature")
-    parser.add_argument("--json", help="write the rows here")
     args = parser.parse_args()
-    out = {"exact": exact_rows(args.instances)}
+    with harness.Run("lower_bound_regret", args) as run:
+        study(args, run.results)
+
+
+def study(args, out: dict) -> None:
+    """Part 1 into ``out["exact"]``; with ``--learners``, part 2 and its exponents."""
+    out["exact"] = exact_rows(args.instances)
     print_exact(out["exact"])
     if args.learners:
         settings = [tuple(int(v) for v in s.split(":")) for s in args.settings.split(",")]
         out["learners"] = learner_rows(settings, args.instances, args.seeds,
                                        args.agents.split(","), args.gap_scale, args.beta)
         out["exponents"] = exponents(out["learners"])
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
 
 
 if __name__ == "__main__":

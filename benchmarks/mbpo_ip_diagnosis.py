@@ -17,9 +17,10 @@ apply ``a``, compare with ``s'``. Two subcommands:
     --steps 2500 --learning-starts 500`` (InvertedPendulum-v5), with the branched rollouts'
     transitions from the learned model as usual (``model``), from the elite's mean instead of
     a sample (``mean``, MBPO's ``deterministic`` switch) or from the true dynamics (``true``;
-    k = 1 only). A diagnostic, not an agent: the swap is done by replacing
-    ``Dynamics._sample_step`` / ``MBPO._rollout`` in this process only; the model is still
-    fitted every 250 steps. Runs of ``mean`` / ``true`` share run ids with ``model``: give
+    as a host callback inside the rollout program). A diagnostic, not an agent: the swap is the
+    ``model_step`` of ``pets.dynamics.Dynamics`` (``elite_step(..., noise=False)`` or the true
+    step), given to the ensemble MBPO builds in this process only; the model is still fitted
+    every 250 steps. Runs of ``mean`` / ``true`` share run ids with ``model``: give
     each its own ``--store`` (checkpoints go next to it).
 
     .venv/bin/python benchmarks/mbpo_ip_diagnosis.py check results/checkpoints/RUN.pkl \
@@ -29,23 +30,22 @@ apply ``a``, compare with ``s'``. Two subcommands:
 """
 from __future__ import annotations
 
-import argparse
+import functools
 import json
 import sqlite3
 
+import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+import harness
 from pets import checkpoint
-from pets import dynamics as dynamics_module
 from pets import mbpo as mbpo_module
 from pets.config import config_from_json, make_config
-from pets.dynamics import Dynamics
-from pets.envs import Env
+from pets.dynamics import Dynamics, elite_step
+from pets.envs import Env, env_spec
 from pets.mbpo import from_disk
-from pets.networks import tanh_gaussian_sample
-from pets.replay import Batch
 from pets.sac import SAC
 
 ENV = "InvertedPendulum-v5"
@@ -56,10 +56,12 @@ class TrueStep:
     """``(s, a) -> (s', r, terminated)`` of InvertedPendulum-v5 from any observation."""
 
     def __init__(self):
-        self.env = Env(ENV, 0)
-        self.env.reset()
-        self.base = self.env._env.unwrapped
-        self.lo, self.hi = self.env._low, self.env._high
+        spec = env_spec(ENV)
+        self.env = gym.make(spec.gym_id, **spec.kwargs)
+        self.env.reset(seed=0)
+        self.base = self.env.unwrapped
+        space = self.env.action_space
+        self.lo, self.hi = np.asarray(space.low, np.float64), np.asarray(space.high, np.float64)
 
     def __call__(self, obs: np.ndarray, action: np.ndarray):
         obs = np.asarray(obs, np.float64)
@@ -81,7 +83,8 @@ def _config_of(store: str, run_id: str):
     return config_from_json(json.loads(row[0]))
 
 
-def check(path: str, store: str, n: int = 2000, episodes: int = 3) -> None:
+def check(path: str, store: str, n: int = 2000, episodes: int = 3) -> dict:
+    """Print (and return) the checkpoint's model-buffer errors and its policy's episodes."""
     ck = checkpoint.read(path)
     cfg = _config_of(store, ck["run_id"])
     if cfg.env != ENV or ck.get("model") is None:
@@ -102,12 +105,20 @@ def check(path: str, store: str, n: int = 2000, episodes: int = 3) -> None:
           f"true dynamics")
     print(f"{'dim':6s} {'|true ds| med':>13s} {'stored err med':>14s} {'rms':>7s} "
           f"{'mean err med':>12s} {'rms':>7s} {'pred std med':>12s} {'p99':>7s}")
+    out = {"run_id": ck["run_id"], "step": ck["step"], "transitions": len(idx), "dims": [],
+           "episodes": []}
     for d, name in enumerate(DIMS):
+        out["dims"].append(dict(dim=name, true_ds_median=float(np.median(np.abs(d_true[:, d]))),
+                                stored_error_median=float(np.median(e_stored[:, d])),
+                                mean_error_median=float(np.median(e_mean[:, d])),
+                                predicted_std_median=float(np.median(std[..., d]))))
         print(f"{name:6s} {np.median(np.abs(d_true[:, d])):13.4f} {np.median(e_stored[:, d]):14.4f} "
               f"{np.sqrt(np.mean(e_stored[:, d] ** 2)):7.4f} {np.median(e_mean[:, d]):12.4f} "
               f"{np.sqrt(np.mean(e_mean[:, d] ** 2)):7.4f} {np.median(std[..., d]):12.4f} "
               f"{np.percentile(std[..., d], 99):7.4f}")
     stored_term = mb["terminated"][idx] > 0
+    out["terminated"] = dict(stored=float(stored_term.mean()), true=float(true_term.mean()),
+                             disagree=float(np.mean(stored_term != true_term)))
     print(f"terminated: stored {stored_term.mean():.4f}, true {true_term.mean():.4f}, "
           f"disagree {np.mean(stored_term != true_term):.4f} (stored and not true "
           f"{np.mean(stored_term & ~true_term):.4f}, true and not stored "
@@ -120,42 +131,39 @@ def check(path: str, store: str, n: int = 2000, episodes: int = 3) -> None:
         while not done:
             o, _, term, trunc = env.step(np.asarray(sac.mean_action(params, o)))
             steps, done = steps + 1, term or trunc
+        out["episodes"].append(dict(steps=steps, x=float(o[0]), theta=float(o[1])))
         print(f"deterministic episode: {steps} steps, ends at x = {o[0]:+.3f}, theta = {o[1]:+.3f}")
+    return out
+
+
+def _model_step(kind: str):
+    """The ``Dynamics.model_step`` of ``--rollouts kind`` (None: the model's own)."""
+    if kind == "mean":
+        return functools.partial(elite_step, noise=False)
+    if kind != "true":
+        return None
+    true_step = TrueStep()
+
+    def host(obs, action):
+        nxt, rew, _ = true_step(np.asarray(obs), np.asarray(action))
+        return nxt.astype(np.float32), rew.astype(np.float32)
+
+    def step(dynamics, state, key, obs, action):
+        shapes = (jax.ShapeDtypeStruct(obs.shape, jnp.float32),
+                  jax.ShapeDtypeStruct(obs.shape[:1], jnp.float32))
+        nxt, rew = jax.pure_callback(host, shapes, obs, action)
+        return nxt, rew, jnp.zeros(obs.shape[:1], jnp.int32)
+    return step
 
 
 def _swap_rollouts(kind: str) -> None:
-    """Replace the branched rollouts' transitions in this process (module docstring)."""
-    if kind == "mean":
-        def mean_step(self, state, key, obs, action):
-            k_member, _ = jax.random.split(key)
-            mu, _ = self._predict(state, obs, action)
-            B = obs.shape[0]
-            pick = jax.random.randint(k_member, (B,), 0, state.elites.shape[0], jnp.int32)
-            member = state.elites[pick]
-            y = mu[member, jnp.arange(B)]
-            return obs + y[:, 1:], y[:, 0], member
-        dynamics_module.Dynamics._sample_step = mean_step
-    elif kind == "true":
-        true_step = TrueStep()
-        init = mbpo_module.MBPO.__init__
-
-        def rollout(self, k, dyn, actor_params, key, obs):
-            if k != 1:
-                raise SystemExit("--rollouts true supports rollout length 1 only")
-            mean, log_std = self.sac.actor.apply(actor_params, obs)
-            a = np.asarray(tanh_gaussian_sample(key, mean, log_std)[0])
-            nxt, rew, term = true_step(np.asarray(obs), a)
-            f = lambda x: jnp.asarray(np.asarray(x, np.float32))[None]  # noqa: E731
-            return (Batch(f(obs), f(a), f(rew), f(nxt), f(term)),
-                    jnp.ones((1, obs.shape[0]), bool))
-
-        def patched(self, *args, **kwargs):
-            init(self, *args, **kwargs)
-            self._rollout = lambda *a: rollout(self, *a)
-        mbpo_module.MBPO.__init__ = patched
+    """Give the ensembles MBPO builds in this process the model step of ``kind``."""
+    step = _model_step(kind)
+    if step is not None:
+        mbpo_module.Dynamics = functools.partial(Dynamics, model_step=step)
 
 
-def run(kind: str, seed: int, target_entropy, store: str, steps: int) -> None:
+def run(kind: str, seed: int, target_entropy, store: str, steps: int) -> list:
     _swap_rollouts(kind)
     from pets.train import train
 
@@ -166,10 +174,11 @@ def run(kind: str, seed: int, target_entropy, store: str, steps: int) -> None:
                       checkpoint_dir=store + ".ck", checkpoint_every=500, **over)
     res = train(cfg, resume=True)
     print(f"{kind} rollouts, seed {seed}: " + " / ".join(f"{m:.1f}" for _, m, _ in res.evals))
+    return [{"step": step, "mean_return": m} for step, m, _ in res.evals]
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = harness.parser(__doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
     c = sub.add_parser("check", help="model-buffer transitions of a checkpoint vs the truth")
     c.add_argument("checkpoint")
@@ -182,10 +191,11 @@ def main():
     t.add_argument("--steps", type=int, default=2500)
     t.add_argument("--store", required=True)
     a = p.parse_args()
-    if a.cmd == "check":
-        check(a.checkpoint, a.store)
-    else:
-        run(a.rollouts, a.seed, a.target_entropy, a.store, a.steps)
+    with harness.Run("mbpo_ip_diagnosis", a) as record:
+        if a.cmd == "check":
+            record.results["check"] = check(a.checkpoint, a.store)
+        else:
+            record.results["evals"] = run(a.rollouts, a.seed, a.target_entropy, a.store, a.steps)
 
 
 if __name__ == "__main__":

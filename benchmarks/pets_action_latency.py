@@ -4,13 +4,14 @@
 jitted ``ThompsonActor.act`` call, the result copied back to the host (what ``train``
 waits for), over 50 calls after compilation.
 
-    .venv/bin/python benchmarks/pets_action_latency.py
+    .venv/bin/python benchmarks/pets_action_latency.py [--calls 50]
 """
 import time
 
 import jax
 import numpy as np
 
+import harness
 from pets.langevin import LangevinConfig, LangevinCritics
 from pets.sac import SAC, SACConfig
 from pets.thompson import ThompsonActor, ThompsonConfig
@@ -27,7 +28,17 @@ SETTINGS = [
 ]
 
 
-def main(obs_dim=11, act_dim=3, calls=50):
+def main():
+    parser = harness.parser(__doc__)
+    parser.add_argument("--obs-dim", type=int, default=11)
+    parser.add_argument("--act-dim", type=int, default=3)
+    parser.add_argument("--calls", type=int, default=50)
+    args = parser.parse_args()
+    with harness.Run("pets_action_latency", args) as run:
+        latencies(args.obs_dim, args.act_dim, args.calls, run)
+
+
+def latencies(obs_dim: int, act_dim: int, calls: int, run: harness.Run) -> None:
     sac = SAC(SACConfig(), obs_dim, act_dim)
     sac_state = sac.init(jax.random.PRNGKey(0))
     critics = LangevinCritics(LangevinConfig(n_chains=10), sac)
@@ -42,6 +53,8 @@ def main(obs_dim=11, act_dim=3, calls=50):
             t0 = time.perf_counter()
             np.asarray(actor.act(jax.random.PRNGKey(i), sac_state, ens_state, obs)[0])
             times.append(time.perf_counter() - t0)
+        run.row("latency", search=name, median_ms=1e3 * float(np.median(times)),
+                p90_ms=1e3 * float(np.percentile(times, 90)), calls=calls)
         print(f"{name:48s} median {1e3 * np.median(times):7.2f} ms   "
               f"p90 {1e3 * np.percentile(times, 90):7.2f} ms")
 

@@ -21,7 +21,6 @@ done); the table is printed and written to ``--csv``.
     .venv/bin/python benchmarks/pets_beta_spread.py --steps 2000 --learning-starts 1000 \\
         --dir results/pets_beta --csv docs/results/pets_beta_spread.csv
 """
-import argparse
 import csv
 import math
 from pathlib import Path
@@ -29,6 +28,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+import harness
 from pets import checkpoint
 from pets.diversity import rollout_heights
 from pets.train import checkpoint_path, load_agent, make_config, train
@@ -53,7 +53,7 @@ def spread(cfg, seed: int = 0) -> dict:
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = harness.parser(__doc__)
     p.add_argument("--env", default="Hopper-v5")
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--learning-starts", type=int, default=1000)
@@ -61,7 +61,12 @@ def main():
     p.add_argument("--dir", default="results/beta_spread")
     p.add_argument("--csv", default="results/beta_spread.csv")
     a = p.parse_args()
-    rows = []
+    with harness.Run("pets_beta_spread", a) as run:
+        rows = run.results.setdefault("spread", [])
+        measure(a, rows)
+
+
+def measure(a, rows: list) -> None:
     for beta in BETAS:
         cfg = make_config(agent="pets-sac", env=a.env, steps=a.steps, seed=a.seed,
                           learning_starts=a.learning_starts, inverse_temperature=beta,
@@ -69,9 +74,11 @@ def main():
                           checkpoint_dir=str(Path(a.dir) / "ck"),
                           store=str(Path(a.dir) / "beta.sqlite"), progress=False)
         result = train(cfg, resume=True)
-        row = {"beta": beta, **spread(cfg, a.seed), "final_return": result.evals[-1][1]}
+        row = {"beta": beta if math.isfinite(beta) else "inf", **spread(cfg, a.seed),
+               "final_return": result.evals[-1][1]}
         rows.append(row)
-        print(" ".join(f"{k}={v:.4g}" for k, v in row.items()), flush=True)
+        print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                       for k, v in row.items()), flush=True)
     Path(a.csv).parent.mkdir(parents=True, exist_ok=True)
     with open(a.csv, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))

@@ -1,7 +1,7 @@
 """FLOP throughput of the n-chain Langevin update against the SAC update, in the same run.
 
-Issue 11 asks that updating every chain at every step (the paper's n parallel chains, one
-vmapped program) run at >= 70% of the floating-point throughput (FLOPs/s) of the SAC update.
+The goal: updating every chain at every step (the paper's n parallel chains, one vmapped
+program) runs at >= 70% of the floating-point throughput (FLOPs/s) of the SAC update.
 For Hopper-v5 sizes (obs 11, act 3), 256x256 MLPs, batch 256, this measures
 
 * SAC: one jitted ``update`` (G = 1 gradient step: critic, actor, temperature, target);
@@ -19,13 +19,13 @@ what the Langevin noise itself costs.
 
     .venv/bin/python benchmarks/pets_chain_flops.py [--chains 10,50] [--betas 100,inf] [--seconds 5]
 """
-import argparse
 import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+import harness
 from pets.langevin import LangevinConfig, LangevinCritics
 from pets.replay import Batch
 from pets.sac import SAC, SACConfig
@@ -37,8 +37,9 @@ def _batch(rng, lead, obs_dim, act_dim):
                  f(), f(obs_dim), jnp.zeros(lead, jnp.float32))
 
 
-def _flops(fn, *args) -> float:
-    cost = jax.jit(fn).lower(*args).compile().cost_analysis()
+def _flops(jitted, *args) -> float:
+    """XLA's FLOP count of one call of ``jitted`` (a ``pets.precision.jit`` function)."""
+    cost = jitted.lower(*args).compile().cost_analysis()
     cost = cost[0] if isinstance(cost, (list, tuple)) else cost
     return float(cost["flops"])
 
@@ -59,7 +60,7 @@ def _rate(call, state, seconds: float) -> tuple[float, float, object]:
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = harness.parser(__doc__)
     p.add_argument("--obs-dim", type=int, default=11)
     p.add_argument("--act-dim", type=int, default=3)
     p.add_argument("--chains", default="10,50")
@@ -69,11 +70,16 @@ def main():
     p.add_argument("--seconds", type=float, default=5.0)
     p.add_argument("--rounds", type=int, default=3)
     a = p.parse_args()
+    with harness.Run("pets_chain_flops", a) as run:
+        compare(a, run)
+
+
+def compare(a, run: harness.Run) -> None:
     rng = np.random.default_rng(0)
     sac = SAC(SACConfig(), a.obs_dim, a.act_dim)
     sac_state = sac.init(jax.random.PRNGKey(0))
     sac_batch = _batch(rng, (1, 256), a.obs_dim, a.act_dim)
-    sac_flops = _flops(sac._update, sac_state, sac_batch)
+    sac_flops = _flops(sac.update, sac_state, sac_batch)
     sac_call = lambda s: sac.update(s, sac_batch)[0]  # noqa: E731
     sac_state = jax.block_until_ready(sac_call(sac_state))  # compile
     print(f"device: {jax.devices()[0]}; obs {a.obs_dim}, act {a.act_dim}, 256x256, batch 256")
@@ -89,7 +95,7 @@ def main():
         ens_state = ens.init(jax.random.PRNGKey(1))
         batches = _batch(rng, (1, n, 256), a.obs_dim, a.act_dim)
         counted = LangevinCritics(LangevinConfig(chain_loop="vmap", **cfg), sac)
-        ens_flops = _flops(counted._update, ens_state, sac_state, batches)
+        ens_flops = _flops(counted.update, ens_state, sac_state, batches)
         ens_call = lambda s: ens.update(s, sac_state, batches)[0]  # noqa: E731
         ens_state = jax.block_until_ready(ens_call(ens_state))
         rates = {"sac": [], "ens": []}
@@ -100,6 +106,15 @@ def main():
             rates["ens"].append((wall, cpu))
         (sw, sc), (ew, ec) = (np.median(np.array(rates[k]), axis=0) for k in ("sac", "ens"))
         gf = lambda flops, r: flops * r / 1e9  # noqa: E731
+        default = (n, loop, beta) == (10, "map", 100.0)
+        run.row("programs", program="SAC update (G=1)", gflop_per_call=sac_flops / 1e9,
+                calls_per_s_wall=float(sw), calls_per_cpu_s=float(sc),
+                gflop_per_cpu_s=gf(sac_flops, sc))
+        run.row("programs", program=f"{n} chains (`{loop}`{', default' if default else ''}; "
+                f"beta = {beta:g}), one step each", gflop_per_call=ens_flops / 1e9,
+                calls_per_s_wall=float(ew), vs_sac_wall=gf(ens_flops, ew) / gf(sac_flops, sw),
+                calls_per_cpu_s=float(ec), gflop_per_cpu_s=gf(ens_flops, ec),
+                vs_sac_cpu=gf(ens_flops, ec) / gf(sac_flops, sc), default=default)
         print(f"| SAC update (G=1) | {sac_flops / 1e9:.4f} | {sw:.1f} | {gf(sac_flops, sw):.2f} "
               f"| 1 | {sc:.1f} | {gf(sac_flops, sc):.2f} | 1 |")
         print(f"| {n} chains ({loop}, beta={beta:g}), one step each | {ens_flops / 1e9:.4f} | "

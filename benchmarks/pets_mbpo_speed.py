@@ -19,15 +19,14 @@ scheduled k, plus 125k x (env step + SAC update). Note the machine's load with t
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import math
 import os
 import time
 
 import jax
 import numpy as np
 
+import harness
 from pets.dynamics import DynamicsConfig
 from pets.envs import Env
 from pets.mbpo import MBPO, MBPOConfig, mix, rollout_length
@@ -53,10 +52,28 @@ def collect(n: int) -> tuple[ReplayBuffer, float]:
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = harness.parser(__doc__)
     p.add_argument("--n", type=int, default=10_000, help="real transitions for the fit")
     p.add_argument("--quick", action="store_true", help="10k rollouts, capped fit (smoke)")
     a = p.parse_args()
+    with harness.Run("pets_mbpo_speed", a) as run:
+        measure(a, run.results)
+
+
+def rollout_seconds(mcfg, dcfg, sac, sac_state, buf, state, dyn, n: int, k: int):
+    """(seconds, mean length) of one round of rollouts at length k from the fitted ``dyn``,
+    as ``MBPO.round`` times them (its fit here is one warm-started epoch; compiled first)."""
+    cfg = dataclasses.replace(mcfg, rollout_schedule=(0, 1, k, k))
+    m = MBPO(cfg, dataclasses.replace(dcfg, max_epochs=1), sac, "Hopper-v5", n)
+    start = state._replace(dynamics=dyn, buffer=None, k=0)
+    m.round(start, sac_state, buf, 0)                                       # compile
+    timings: list = []
+    out, metrics = m.round(start, sac_state, buf, 0, timings)
+    seconds = next(t[-1] for t in timings if t[0] == "rollouts")
+    return seconds, metrics["rollout_mean_length"], out.buffer
+
+
+def measure(a, results: dict) -> None:
     budget, freq = 125_000, 250
     mcfg = MBPOConfig(rollout_batch_size=10_000 if a.quick else 100_000)
     dcfg = DynamicsConfig(max_epochs=5 if a.quick else None)
@@ -82,29 +99,13 @@ def main():
     print(f"model fit:            {t_fit:8.2f} s  ({epochs} epochs, {t_epoch:.3f} s/epoch, "
           f"holdout MSE of elites {float(np.asarray(fit.holdout_mse)[dyn.elites].mean()):.4f})")
 
-    # rollouts at k = 1 and k = 15 (compile each first)
+    # rollouts at k = 1 and k = 15, per 100k rollouts (the paper's round), whatever --quick ran
     t_roll, rng = {}, np.random.default_rng(2)
     for k in (1, 15):
-        cfg = dataclasses.replace(mcfg, rollout_schedule=(0, 1, k, k))
-        m = MBPO(cfg, dcfg, sac, "Hopper-v5", a.n)
-        starts = lambda: buf.obs[rng.integers(0, a.n, size=cfg.rollout_chunk)]  # noqa: E731
-        jax.block_until_ready(m._rollout(k, dyn, sac_state.actor_params,
-                                         jax.random.PRNGKey(0), starts()))  # compile
-        out = ReplayBuffer(cfg.rollout_batch_size * k, buf.obs.shape[1], buf.action.shape[1])
-        left, t0 = cfg.rollout_batch_size, time.perf_counter()
-        for kc in jax.random.split(jax.random.PRNGKey(2),
-                                   math.ceil(left / cfg.rollout_chunk)):
-            c = min(left, cfg.rollout_chunk)
-            batch, alive = m._rollout(k, dyn, sac_state.actor_params, kc, starts())
-            alive = np.asarray(alive)[:, :c].reshape(-1)
-            flat = jax.tree.map(lambda x: np.asarray(x)[:, :c].reshape((-1,) + x.shape[2:]),
-                                batch)
-            out.add_batch(jax.tree.map(lambda x: x[alive], flat))
-            left -= c
-        # per 100k rollouts (the paper's round), whatever --quick ran
-        t_roll[k] = (time.perf_counter() - t0) * 100_000 / cfg.rollout_batch_size
-        print(f"rollouts (100k, k={k:2d}): {t_roll[k]:8.2f} s  (mean length "
-              f"{len(out) / cfg.rollout_batch_size:.2f})")
+        seconds, mean_length, out = rollout_seconds(mcfg, dcfg, sac, sac_state, buf, state, dyn,
+                                                    a.n, k)
+        t_roll[k] = seconds * 100_000 / mcfg.rollout_batch_size
+        print(f"rollouts (100k, k={k:2d}): {t_roll[k]:8.2f} s  (mean length {mean_length:.2f})")
 
     # SAC G = 20 on the mix
     model_buf = out
@@ -127,6 +128,11 @@ def main():
         t_rolls += t_roll[1] + (t_roll[15] - t_roll[1]) * (k - 1) / 14
     t_steps = budget * (t_env + t_sac)
     total = t_model + t_rolls + t_steps
+    results.update(env_step_ms=1e3 * t_env, fit_s=t_fit, fit_epochs=epochs,
+                   rollouts_100k_s={str(k): v for k, v in t_roll.items()}, sac_g20_ms=1e3 * t_sac,
+                   projection_h=dict(total=total / 3600, model=t_model / 3600,
+                                     rollouts=t_rolls / 3600, sac=budget * t_sac / 3600,
+                                     env=budget * t_env / 3600))
     print(f"projected 125k steps: {total / 3600:.1f} h = model fits {t_model / 3600:.1f} h + "
           f"rollouts {t_rolls / 3600:.1f} h + SAC {budget * t_sac / 3600:.1f} h + env "
           f"{budget * t_env / 3600:.2f} h ({budget / total:.1f} env steps/s)")

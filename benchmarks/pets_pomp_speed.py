@@ -24,13 +24,13 @@ caps them at 5, early stopping usually runs more), its rollouts as measured, and
 """
 from __future__ import annotations
 
-import argparse
 import os
 import time
 
 import jax
 import numpy as np
 
+import harness
 from pets.dynamics import DynamicsConfig
 from pets.langevin import LangevinConfig, LangevinCritics
 from pets.mbpo import MBPO, MBPOConfig, mix
@@ -53,11 +53,16 @@ def timed(fn, reps: int) -> float:
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = harness.parser(__doc__)
     p.add_argument("--n", type=int, default=10_000, help="real transitions for the model")
     p.add_argument("--quick", action="store_true", help="10k rollouts, capped fit (smoke)")
     p.add_argument("--reps", type=int, default=20)
     a = p.parse_args()
+    with harness.Run("pets_pomp_speed", a) as run:
+        measure(a, run.results)
+
+
+def measure(a, results: dict) -> None:
     budget, freq, eps = 250_000, 250, 0.8
     mcfg = MBPOConfig(rollout_batch_size=10_000 if a.quick else 100_000,
                       rollout_schedule=(0, 1, 1, 1))
@@ -133,6 +138,11 @@ def main():
             + t_model
     print(f"projected Hopper budget {budget // 1000}k steps ({rounds} model rounds, "
           f"{t_model / 3600:.1f} h of them):")
+    results.update(env_step_ms=1e3 * t_env, fit_s=t_fit, rollouts_100k_s=t_roll,
+                   d3p_ms={str(k): 1e3 * v for k, v in t_plan.items()}, pomp_update_ms=1e3 * t_pomp,
+                   sac_update_ms=1e3 * t_sac, chains_update_ms=1e3 * t_chains,
+                   thompson_ms={k: 1e3 * v for k, v in t_ts.items()},
+                   projection_h={k: v / 3600 for k, v in total.items()})
     for name, tot in total.items():
         print(f"  {name:20s} {tot / 3600:7.1f} h   ({budget / tot:.2f} env steps/s)")
 

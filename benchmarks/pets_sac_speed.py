@@ -3,17 +3,17 @@
 Measures one jitted ``update`` call doing G gradient steps (lax.scan over pre-sampled
 minibatches), including the host-side minibatch sampling from the numpy replay buffer, for
 G = 1 (one dispatch per step, what ``train`` does with gradient_steps=1) and G = 20.
-The comparison against sbx's SAC (same sizes) is not here yet: it needs its own venv
-(torch==2.13.0 CPU, sbx-rl).
+The comparison against sbx's SAC (same sizes, its own venv) is
+``benchmarks/pets_sbx_compare.py``.
 
     .venv/bin/python benchmarks/pets_sac_speed.py [--obs-dim 11 --act-dim 3 --seconds 10]
 """
-import argparse
 import time
 
 import jax
 import numpy as np
 
+import harness
 from pets.replay import ReplayBuffer
 from pets.sac import SAC, SACConfig
 
@@ -37,14 +37,17 @@ def measure(obs_dim: int, act_dim: int, g: int, seconds: float) -> float:
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = harness.parser(__doc__)
     p.add_argument("--obs-dim", type=int, default=11)
     p.add_argument("--act-dim", type=int, default=3)
     p.add_argument("--seconds", type=float, default=10.0)
     a = p.parse_args()
     print(f"device: {jax.devices()[0]}; obs {a.obs_dim}, act {a.act_dim}, 256x256, batch 256")
-    for g in (1, 20):
-        print(f"G={g:2d}: {measure(a.obs_dim, a.act_dim, g, a.seconds):7.1f} updates/s")
+    with harness.Run("pets_sac_speed", a) as run:
+        for g in (1, 20):
+            rate = run.row("updates", gradient_steps=g,
+                           updates_per_s=measure(a.obs_dim, a.act_dim, g, a.seconds))
+            print(f"G={g:2d}: {rate['updates_per_s']:7.1f} updates/s")
 
 
 if __name__ == "__main__":

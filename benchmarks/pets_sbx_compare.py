@@ -22,6 +22,8 @@ import time
 
 import numpy as np
 
+import harness
+
 OBS, ACT, BATCH, FILL = 11, 3, 256, 20_000
 
 _SBX_SNIPPET = r"""
@@ -79,7 +81,7 @@ def ours(g: int, seconds: float) -> float:
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = harness.parser(__doc__)
     p.add_argument("--sbx-python", default="/tmp/venv-sbx/bin/python")
     p.add_argument("--seconds", type=float, default=8.0)
     p.add_argument("--rounds", type=int, default=3)
@@ -89,18 +91,26 @@ def main():
     if a.worker == "ours":
         print(json.dumps({"updates_per_s": ours(a.g, a.seconds)}))
         return
+    with harness.Run("pets_sbx_compare", a) as run:
+        compare(a, run)
+
+
+def compare(a, run: harness.Run) -> None:
     print(f"SAC updates/s, 256x256, batch {BATCH}, obs {OBS}, act {ACT}; "
           f"median of {a.rounds} alternating rounds of {a.seconds:.0f} s")
     for g in (1, 20):
         res = {"pets.sac": [], "sbx": []}
         for _ in range(a.rounds):
-            for name, cmd in (("pets.sac", [sys.executable, __file__, "--worker", "ours",
+            for name, cmd in (("pets.sac", [sys.executable, __file__, "--no-json", "--worker", "ours",
                                             "--g", str(g), "--seconds", str(a.seconds)]),
                               ("sbx", [a.sbx_python, "-c", _SBX_SNIPPET, str(g),
                                        str(a.seconds)])):
                 out = subprocess.run(cmd, capture_output=True, text=True, check=True)
                 res[name].append(json.loads(out.stdout.strip().splitlines()[-1])
                                  ["updates_per_s"])
+        run.row("updates", gradient_steps=g, **{f"{k.replace('.', '_')}_per_s": float(np.median(v))
+                                                for k, v in res.items()},
+                rounds={k: v for k, v in res.items()})
         line = ", ".join(f"{k} {np.median(v):6.1f} ({' '.join(f'{x:.0f}' for x in v)})"
                          for k, v in res.items())
         print(f"G={g:2d}: {line}")

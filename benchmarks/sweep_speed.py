@@ -4,9 +4,8 @@
                                                [--rounds N]
 
 "before" is the code of git revision ``REV`` (default ``HEAD``: the last commit, so that an
-uncommitted change is measured against it; docs/benchmarks.md's table used ``--before 086a903``,
-the code before the exact-law sampler and one compilation per sweep), extracted with ``git archive`` into a temporary directory; "after" is this
-checkout. Each runs ``run_sweep`` of this checkout's preset (the same TOML for both) into a
+uncommitted change is measured against it; the JSON records the commit it resolved to),
+extracted with ``git archive`` into a temporary directory; "after" is this checkout. Each runs ``run_sweep`` of this checkout's preset (the same TOML for both) into a
 fresh store with ``--workers`` workers, in its own process, one after
 the other, so both see the same machine; "after" runs first with no persistent compilation
 cache (``LMCLSVI_JAX_CACHE=off``, as "before"), then with an empty one (a fresh directory:
@@ -22,9 +21,7 @@ in the rows.
 
 from __future__ import annotations
 
-import argparse
 import os
-import resource
 import statistics
 import subprocess
 import sys
@@ -34,9 +31,10 @@ import time
 from io import BytesIO
 from pathlib import Path
 
+import harness
 from lmclsvi.presets import PRESETS
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = harness.ROOT
 BEFORE = "HEAD"
 
 SWEEP = r"""
@@ -53,26 +51,19 @@ print(len(sweep.tasks), sweep.n_runs, time.perf_counter() - start)
 """
 
 
-def children_cpu() -> float:
-    """CPU seconds (user + system) of every reaped descendant so far: the sweep process and the
-    workers it joined. Less sensitive than wall time to the other users of a shared machine."""
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
-
-
 def timed_sweep(code_root: Path, sweep_file: Path, store: Path, workers: int, cache: str) -> tuple:
     """(tasks, runs, wall seconds of the sweep, CPU seconds of the whole process tree)."""
     env = dict(os.environ, PYTHONPATH=str(code_root), LMCLSVI_JAX_CACHE=cache)
     store.unlink(missing_ok=True)
-    cpu = children_cpu()
-    out = subprocess.run([sys.executable, "-c", SWEEP, str(sweep_file), str(store), str(workers)],
-                         env=env, check=True, capture_output=True, text=True, cwd=code_root)
-    cpu = children_cpu() - cpu
+    with harness.Timer() as timer:    # the children's CPU: the sweep process and its workers
+        out = subprocess.run([sys.executable, "-c", SWEEP, str(sweep_file), str(store),
+                              str(workers)], env=env, check=True, capture_output=True, text=True,
+                             cwd=code_root)
     tasks, runs, seconds = out.stdout.split()[-3:]
-    return int(tasks), int(runs), float(seconds), cpu
+    return int(tasks), int(runs), float(seconds), timer.children_cpu_s
 
 
-def store_overhead(path: Path) -> str:
+def store_overhead(path: Path) -> dict:
     from lmclsvi.store import Store
     with Store(path) as store:
         runs = store.runs()
@@ -90,20 +81,28 @@ def store_overhead(path: Path) -> str:
         read = store.runs()
         read_s = time.perf_counter() - start
     assert len(read) == len(runs)
-    return (f"store: write {1e3 * write / len(runs):.2f} ms/run, read {1e3 * read_s / len(runs):.2f}"
-            f" ms/run, against {run_seconds / len(runs):.2f} s/run of computation: overhead "
-            f"{(write + read_s) / run_seconds:.2e} of the run time")
+    out = dict(write_ms_per_run=1e3 * write / len(runs), read_ms_per_run=1e3 * read_s / len(runs),
+               run_s_per_run=run_seconds / len(runs), overhead=(write + read_s) / run_seconds)
+    print(f"store: write {out['write_ms_per_run']:.2f} ms/run, read {out['read_ms_per_run']:.2f}"
+          f" ms/run, against {out['run_s_per_run']:.2f} s/run of computation: overhead "
+          f"{out['overhead']:.2e} of the run time")
+    return out
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = harness.parser(__doc__)
     parser.add_argument("--preset", default="quick")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--before", default=BEFORE, help=f"git revision (default {BEFORE})")
     parser.add_argument("--rounds", type=int, default=1,
                         help="alternate before / after (no cache) this many times (default 1)")
     args = parser.parse_args()
+    with harness.Run("sweep_speed", args) as run:
+        run.results["before_commit"] = harness.git_revision(ROOT, args.before)
+        compare(args, run)
+
+
+def compare(args, run: harness.Run) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         archive = subprocess.run(["git", "archive", args.before], cwd=ROOT, check=True,
@@ -129,6 +128,8 @@ def main() -> None:
             tasks, runs, seconds, cpu = timed_sweep(root, sweep_file, store, args.workers,
                                                     cache_dir)
             rows.setdefault(name, []).append((seconds, cpu))
+            run.row("sweeps", name=name, tasks=tasks, runs=runs, workers=args.workers,
+                    wall_s=seconds, cpu_s=cpu)
             print(f"preset {args.preset} ({tasks} tasks, {runs} runs, {args.workers} workers), "
                   f"{name}: {seconds:.1f} s wall, {cpu:.1f} s CPU", flush=True)
         median = {name: (statistics.median(r[0] for r in runs),
@@ -136,9 +137,28 @@ def main() -> None:
         before = median["before"]
         for name in ("after (no persistent cache)", "after (cold cache)", "after (warm cache)"):
             wall, cpu = median[name]
+            run.row("speedups", name=name, wall=before[0] / wall, cpu=before[1] / cpu)
             print(f"{name}: {before[0] / wall:.2f}x faster than before ({args.before}) in wall "
                   f"time, {before[1] / cpu:.2f}x in CPU time")
-        print(store_overhead(tmp / "after.sqlite"))
+        run.results["store"] = store_overhead(tmp / "after.sqlite")
+        run.results["rows"] = [table_row(args, median)]
+
+
+def table_row(args, median: dict) -> dict:
+    """The row of docs/benchmarks.md's Algorithm 3 table: CPU time before vs after."""
+    cpu = {name.split("(")[-1].rstrip(")"): c for name, (_, c) in median.items()}
+    before = cpu["before"]
+    warm_wall = median["before"][0] / median["after (warm cache)"][0]
+    speed = {k: before / cpu[k] for k in ("no persistent cache", "cold cache", "warm cache")}
+    return {"what": f"`lmclsvi sweep {args.preset} --workers {args.workers}` "
+                    f"(`benchmarks/sweep_speed.py --before {args.before} --rounds {args.rounds}`, "
+                    f"CPU time of the sweep and its workers): before ({args.before}) vs after",
+            "measured": f"{before:.0f} s vs {cpu['no persistent cache']:.0f} s with no persistent "
+                        f"cache (**{speed['no persistent cache']:.2f}x**), "
+                        f"{cpu['cold cache']:.0f} s with an empty one "
+                        f"(**{speed['cold cache']:.2f}x**), {cpu['warm cache']:.0f} s with it "
+                        f"warm (**{speed['warm cache']:.2f}x**; wall {warm_wall:.1f}x)",
+            "goal": ">= 2.5x"}
 
 
 if __name__ == "__main__":

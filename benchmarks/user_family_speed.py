@@ -1,6 +1,6 @@
 """A user family with only phi written vs a built-in family of the same size.
 
-    .venv/bin/python benchmarks/user_family_speed.py [--episodes 1000] [--json PATH]
+    .venv/bin/python benchmarks/user_family_speed.py [--episodes 1000]
 
 1. Algorithm 3 (``AgentConfig()``, the default lmc-lsvi config), one seed, K episodes, on the
    example ``softmax-simplex`` (phi and L written; Jacobian and certified maximiser derived)
@@ -14,13 +14,10 @@
 
 from __future__ import annotations
 
-import argparse
-import json
 import statistics
 import time
 
-import numpy as np
-
+import harness
 import lmclsvi
 import synthetic_mdps as sm
 
@@ -54,12 +51,16 @@ def maximiser(family: str, m: int) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = harness.parser(__doc__)
     parser.add_argument("--episodes", type=int, default=1000)
-    parser.add_argument("--json", default=None, help="also write the rows here")
     args = parser.parse_args()
-    rows = {"episodes": [per_episode(f, args.episodes) for f in FAMILIES],
-            "maximiser": [maximiser(f, m) for m in (1, 2, 3) for f in FAMILIES]}
+    with harness.Run("user_family_speed", args) as run:
+        run.results.update(episodes=[per_episode(f, args.episodes) for f in FAMILIES],
+                           maximiser=[maximiser(f, m) for m in (1, 2, 3) for f in FAMILIES])
+        show(run.results)
+
+
+def show(rows: dict) -> None:
     for r in rows["episodes"]:
         print(f"{r['family']:<16} K={r['episodes']}: {r['ms_per_episode']:.2f} ms/episode "
               f"(planning {r['planning_s']:.2f} s, run {r['total_s']:.1f} s)")
@@ -68,9 +69,6 @@ def main() -> None:
     for r in rows["maximiser"]:
         print(f"maximize, {r['family']:<16} m={r['action_dim']}: {r['ms']:.1f} ms for 20 states, "
               f"max certified error {r['max_error']:.2e}")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(rows, fh, indent=2)
 
 
 if __name__ == "__main__":
