@@ -1,5 +1,6 @@
-"""Deep-RL side: SAC, MBPO and POMP, and the PETS layer over each (PETS-SAC, PETS-MBPO, GB- and
-GF-PETS-POMP; the paper's Algorithm 1) on Gymnasium MuJoCo v5.
+"""Deep-RL side: SAC, MBPO and POMP, the PETS layer over each (PETS-SAC, PETS-MBPO, GB- and
+GF-PETS-POMP; the paper's Algorithm 1), and the eps-sac control (SAC taking a uniform action at
+PETS-SAC's ε) on Gymnasium MuJoCo v5.
 
 Modules (each importable alone):
 
