@@ -94,6 +94,21 @@ def machine() -> dict:
     return info
 
 
+def command() -> str:
+    """This process's command line as run from the repository root, without ``--json PATH``
+    (where the record went is not part of what was measured)."""
+    words, skip = ["benchmarks/" + Path(sys.argv[0]).name], False
+    for word in sys.argv[1:]:
+        if skip or word == "--no-json" or word.startswith("--json="):
+            skip = False
+            continue
+        if word == "--json":
+            skip = True
+            continue
+        words.append(word)
+    return " ".join(words)
+
+
 class Timer:
     """Wall and CPU seconds (this process and its reaped children) of a ``with`` block."""
 
@@ -147,7 +162,7 @@ class Run:
         t = self._timer
         return {
             "script": self.script,
-            "command": " ".join(["benchmarks/" + Path(sys.argv[0]).name] + sys.argv[1:]),
+            "command": command(),
             "arguments": self.arguments,
             "provenance": "measured",
             "revision": git_revision(), "dirty": git_dirty(),

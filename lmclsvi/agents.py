@@ -18,10 +18,11 @@ wherever phi^T w < 0 or > H - h + 1, where ascent on the clipped Q would stall.
 The committed policy of episode k is a deterministic Markov policy over all states
 (actions (H, S, m)); its exact value gives the episode's regret.
 
-Every agent shares the backward pass (keys, starts, the LMC chains, the statistics); what
-differs is one row of ``AGENT_KINDS``: whether it samples with LMC, how many chains, whether
-its greedy step is gradient ascent (so theory mode needs Prop. C.3's t*), and its
-greedy/target rule, one small function below. A new agent is one row and one function.
+Every agent shares the backward pass (keys, starts, the LMC chains, the statistics; its shared
+parts are ``backward_pass``); what differs is one row of ``AGENT_KINDS``: whether it samples
+with LMC, how many chains, whether its greedy step is gradient ascent (so theory mode needs
+Prop. C.3's t*), and its greedy/target rule, one small function below. A new agent is one row
+and one function.
 """
 
 from __future__ import annotations

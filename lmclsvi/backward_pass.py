@@ -36,7 +36,8 @@ def search_config(cfg: AgentConfig) -> ActionSearchConfig:
 
 
 class Greedy(NamedTuple):
-    """The greedy searches a rule can call at one step h (built once by ``make_agent``).
+    """The greedy searches a rule can call at one step h (built once per agent by
+    ``make_greedy``).
 
     ascent(w, starts, h): t*_h steps of the configured ascent on a -> phi(x, a)^T w for every
         state, step 1/L by default (lines 11-14): actions (S, m), values (S,).
