@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Optional
 
 from lab import validation as v
+from .agents import AGENTS, DEEP_AGENTS, DeepAgent
 from .dynamics import DynamicsConfig
 from .envs import ENVS, sparse_threshold
 from .langevin import LangevinConfig
@@ -24,22 +25,12 @@ from .sac import SACConfig
 from .termination import termination_fn
 from .thompson import ThompsonConfig
 
-__all__ = ["AGENTS", "PETS_AGENTS", "MBPO_AGENTS", "POMP_AGENTS", "EPSILON_AGENTS", "SUB_CONFIGS",
-           "TrainConfig", "make_config", "config_from_json", "run_id_of", "checkpoint_path",
-           "jsonable"]
+__all__ = ["AGENTS", "SUB_CONFIGS", "TrainConfig", "make_config", "config_from_json", "run_id_of",
+           "checkpoint_path", "jsonable"]
 
-AGENTS = ("sac", "pets-sac", "mbpo", "pets-mbpo", "pomp", "pets-pomp", "eps-sac")
-PETS_AGENTS = ("pets-sac", "pets-mbpo", "pets-pomp")  # with Langevin chains, Thompson actions
-MBPO_AGENTS = ("mbpo", "pets-mbpo", "pomp", "pets-pomp")  # a dynamics model, model rollouts
-POMP_AGENTS = ("pomp", "pets-pomp")  # D3P actions, the policy loss through the model
-# SAC with a uniformly random action at PETS's ε schedule: the control that separates
-# Thompson actions from any extra randomness.
-EPSILON_AGENTS = ("eps-sac",)
-# The ThompsonConfig fields an ε-uniform agent reads (its run id holds only these).
-EPSILON_FIELDS = ("epsilon", "epsilon_decay_until")
+_MODEL_FREE = tuple(name for name, kind in DEEP_AGENTS.items() if not kind.model_round)
 SUB_CONFIGS = (("sac", SACConfig), ("langevin", LangevinConfig), ("thompson", ThompsonConfig),
                ("mbpo", MBPOConfig), ("dynamics", DynamicsConfig), ("pomp", POMPConfig))
-
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,19 +88,24 @@ class TrainConfig:
     pomp: POMPConfig = POMPConfig()
     sparse_threshold: Optional[float] = None
 
+    @property
+    def kind(self) -> DeepAgent:
+        """The agent's row of the deep-agent table (``pets.agents.DEEP_AGENTS``)."""
+        return DEEP_AGENTS[self.agent]
+
     def __post_init__(self):
         c = "TrainConfig"
         v.choice(c, "agent", self.agent, AGENTS)
         v.choice(c, "env", self.env, tuple(ENVS))
         sparse_threshold(self.env, self.sparse_threshold)
-        if self.agent in MBPO_AGENTS:  # model rollouts must stop where the env would
+        if self.kind.model_round:  # model rollouts must stop where the env would
             try:
                 termination_fn(self.env)
             except ValueError:
                 raise v.ConfigError(f"{c}.agent {self.agent} rolls out a model and needs the "
                                     f"env's termination rule, which {self.env} lacks "
-                                    f"(pets.termination); model-free agents: sac, pets-sac, "
-                                    f"eps-sac") from None
+                                    f"(pets.termination); model-free agents: "
+                                    f"{', '.join(_MODEL_FREE)}") from None
         v.integer(c, "steps", self.steps, 1)
         v.integer(c, "seed", self.seed, 0)
         v.integer(c, "learning_starts", self.learning_starts, 1)
@@ -154,15 +150,12 @@ def config_from_json(d: dict) -> TrainConfig:
 def run_id_of(config: TrainConfig) -> str:
     """``agent-env-sSEED-HASH``: HASH covers every field that changes the run's numbers."""
     d = {k: val for k, val in jsonable(config).items() if k not in _PLUMBING}
-    if config.agent in EPSILON_AGENTS:  # ε-uniform reads ε alone
-        d.pop("langevin")
-        d["thompson"] = {k: d["thompson"][k] for k in EPSILON_FIELDS}
-    elif config.agent not in PETS_AGENTS:  # PETS settings do not touch a SAC / MBPO run
-        d.pop("langevin"), d.pop("thompson")
-    if config.agent not in MBPO_AGENTS:  # nor model settings a model-free one
-        d.pop("mbpo"), d.pop("dynamics")
-    if config.agent not in POMP_AGENTS:  # nor planner settings a non-POMP one
-        d.pop("pomp")
+    kind = config.kind
+    for name, _ in SUB_CONFIGS:  # settings the agent never reads do not change its numbers
+        if name not in kind.configs:
+            d.pop(name)
+    if kind.thompson_fields is not None:  # e.g. ε-uniform reads ε alone
+        d["thompson"] = {k: d["thompson"][k] for k in kind.thompson_fields}
     if config.sparse_threshold is None:  # the env's default: ids from before the field stay
         d.pop("sparse_threshold")
     digest = hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:10]

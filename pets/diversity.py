@@ -34,14 +34,14 @@ from lmclsvi.store import open_for_reading, open_for_writing
 from lab.validation import InputError
 
 from .envs import Env, seed_int
-from .config import PETS_AGENTS, POMP_AGENTS
+from .agents import ActInputs
 from .thompson import epsilon_at
 from .train import config_from_json, load_agent, load_dynamics
 
 __all__ = ["rollout_heights", "record", "main"]
 
 
-def rollout_heights(config, sac, critics, actor, sac_state, ens_state, step: int,
+def rollout_heights(config, base, critics, actor, sac_state, ens_state, step: int,
                     n_rollouts: int = 30, horizon: int = 40, seed: int = 0,
                     dynamics=None) -> np.ndarray:
     """Torso heights ``(n_rollouts, horizon)`` of rollouts from one start state
@@ -53,24 +53,17 @@ def rollout_heights(config, sac, critics, actor, sac_state, ens_state, step: int
     start = env.get_state()
     rng = np.random.default_rng(np_seq)
     key = jax.random.PRNGKey(seed_int(jax_seq))
-    pets = config.agent in PETS_AGENTS
-    pomp = config.agent in POMP_AGENTS
-    eps = epsilon_at(config.thompson, step) if pets else 0.0
+    kind = config.kind
+    # ε of the PETS layer only (an ε-uniform agent acts as its policy here)
+    eps = epsilon_at(config.thompson, step) if kind.chains else 0.0
     heights = np.full((n_rollouts, horizon), np.nan)
     for r in range(n_rollouts):
         env.set_state(start)
         obs = obs0
         for t in range(horizon):
             key, k = jax.random.split(key)
-            if pomp:
-                k, k_ts = jax.random.split(k)
-                action = sac.plan(k, sac_state, dynamics, obs, False)[0]
-                if pets and rng.random() < eps:
-                    action = actor.act(k_ts, sac_state, ens_state, obs, action)[0]
-            elif pets and rng.random() < eps:
-                action = actor.act(k, sac_state, ens_state, obs)[0]
-            else:
-                action = sac.sample_action(sac_state.actor_params, obs, k)
+            action, _ = kind.act(k, ActInputs(base, actor, sac_state, ens_state, dynamics, obs,
+                                              rng, eps, env.act_dim))
             obs, _, term, _ = env.step(np.asarray(action))
             heights[r, t] = env.body_height()
             if term:
@@ -120,7 +113,7 @@ def _run(a: argparse.Namespace) -> int:
         return 2
     config = config_from_json(json.loads(row[0]))
     agent = load_agent(config, a.checkpoint)
-    dynamics = load_dynamics(config, a.checkpoint) if config.agent in POMP_AGENTS else None
+    dynamics = load_dynamics(config, a.checkpoint) if config.kind.learner == "pomp" else None
     heights = rollout_heights(config, *agent, n_rollouts=a.rollouts, horizon=a.horizon,
                               seed=a.seed, dynamics=dynamics)
     record(a.store, a.run_id, heights)

@@ -44,6 +44,8 @@ from __future__ import annotations
 
 from typing import NamedTuple, Optional
 
+from .agents import DEEP_AGENTS
+
 __all__ = ["PRESETS", "DEFAULT_N_CHAINS", "Row", "paper_preset", "PAPER_TABLES", "MBPO_PAPER",
            "POMP_PAPER"]
 
@@ -133,18 +135,21 @@ def paper_preset(agent: str, env: str) -> tuple[dict, dict]:
       fields (an empty preset: SAC's defaults are the usual ones); ``eps-sac`` gets PETS-SAC's
       ε alone.
     """
-    if agent == "sac":
+    # An unknown agent reads PETS-SAC's row here; TrainConfig refuses it after the merge.
+    kind = DEEP_AGENTS.get(agent, DEEP_AGENTS["pets-sac"])
+    over_sac = kind.learner == "sac" and not kind.model_round
+    if over_sac and not kind.epsilon:   # SAC: an empty preset, its defaults are the usual ones
         return {}, {}
-    if agent == "eps-sac":  # the ε of PETS-SAC's row, so that the two take as many ε actions
+    if over_sac and not kind.chains:    # ε-uniform: PETS-SAC's ε, so both take as many ε actions
         over, src = paper_preset("pets-sac", env)
         return {"epsilon": over["epsilon"]}, {"epsilon": src["epsilon"]}
     base = _base(env)
-    if agent in ("pomp", "pets-pomp"):
+    if kind.learner == "pomp":
         if base not in POMP_PAPER:
             raise ValueError(f"no POMP preset for env {env!r}")
         over = {**_POMP_COMMON, **POMP_PAPER[base]}
         src = {k: f"POMP paper {base}" for k in over}
-        if agent == "pomp":
+        if not kind.chains:
             return over, src
         row = PAPER_TABLES["table1-pets-pomp"][base]  # Table 1 is PETS-POMP's
         over.update({"epsilon": row.epsilon, "n_grad_steps": row.n_grad_steps,
@@ -155,12 +160,12 @@ def paper_preset(agent: str, env: str) -> tuple[dict, dict]:
                            else f"default {DEFAULT_N_CHAINS} (blank in table1-pets-pomp)")
         src.update({k: "Algorithm 2" for k in DBAS_PAPER})
         return over, src
-    if agent in ("mbpo", "pets-mbpo"):
+    if kind.model_round:
         if base not in MBPO_PAPER:
             raise ValueError(f"no MBPO preset for env {env!r}")
         over = {**_MBPO_COMMON, **MBPO_PAPER[base]}
         src = {k: f"MBPO config {base}" for k in over}
-        if agent == "mbpo":
+        if not kind.chains:
             return over, src
         pets_over, pets_src = paper_preset("pets-sac", env)
         return {**over, **pets_over}, {**src, **pets_src}

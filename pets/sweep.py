@@ -369,7 +369,6 @@ def calibrate(spec: RunSpec, steps: int = 300) -> Calibration:
     at the largest data size. The first window and the first evaluation and round hold the
     compilation; the last of each are the steady costs (``Calibration``).
     """
-    from .config import MBPO_AGENTS
     from .envs import Env
     from .train import train
 
@@ -380,7 +379,7 @@ def calibrate(spec: RunSpec, steps: int = 300) -> Calibration:
     fields = {**dict(spec.fields), "learning_starts": warm, "steps": warm + 2 * window,
               "eval_every": window, "eval_episodes": cfg.eval_episodes, "log_every": window,
               "checkpoint_every": 0, "buffer_size": max(cfg.buffer_size, warm)}
-    model_based = cfg.agent in MBPO_AGENTS
+    model_based = cfg.kind.model_round
     if model_based:
         fields["model_train_freq"] = window
     timings: list = []
@@ -443,7 +442,6 @@ def run_cost(cfg, done: int, cal: Calibration) -> Cost:
     each), evaluations left x ``eval_s``, and for model-based agents every refit left at its
     data size N (its training rows x the calibration's epochs x ``fit_s``) plus its rollouts
     (the scheduled k x ``rollout_s``)."""
-    from .config import MBPO_AGENTS
     from .mbpo import rollout_length
 
     learning = max(cfg.steps - max(done, cfg.learning_starts), 0)
@@ -452,7 +450,7 @@ def run_cost(cfg, done: int, cal: Calibration) -> Cost:
     if not (every and cfg.steps % every == 0) and cfg.steps > done:
         n_evals += 1                                     # the final evaluation
     model = 0.0
-    if cfg.agent in MBPO_AGENTS and cal.fit_s > 0:
+    if cfg.kind.model_round and cal.fit_s > 0:
         freq, ls, cap = cfg.mbpo.model_train_freq, cfg.learning_starts, min(cfg.buffer_size, cfg.steps)
         first = ls + -(-max(done + 1 - ls, 0) // freq) * freq        # the first round left
         for r in range(first, cfg.steps + 1, freq):

@@ -53,9 +53,9 @@ from . import checkpoint
 from lab import faults, jax_cache, validation as v
 from .board import Board
 from .checkpoint import LoopState, to_numpy
-from .config import (AGENTS, EPSILON_AGENTS, MBPO_AGENTS, PETS_AGENTS, POMP_AGENTS, TrainConfig,
-                     checkpoint_path,
-                     config_from_json, jsonable, make_config, run_id_of)
+from .agents import ActInputs
+from .config import (AGENTS, TrainConfig, checkpoint_path, config_from_json, jsonable, make_config,
+                     run_id_of)
 from .envs import Env, seed_int
 from .evaluation import eval_seed, evaluate
 from .langevin import LangevinCritics
@@ -109,48 +109,52 @@ def _base_agent(sac_cfg, obs_dim, act_dim, pomp=None):
 def _agents(sac_cfg, langevin_cfg, thompson_cfg, obs_dim, act_dim, pomp=None):
     """The (static) agent objects; cached so that runs with equal configs share compiled
     programs (jit caches live on the objects), e.g. the seeds of one sweep."""
-    sac = _base_agent(sac_cfg, obs_dim, act_dim, pomp)
+    base = _base_agent(sac_cfg, obs_dim, act_dim, pomp)
     if langevin_cfg is None:
-        return sac, None, None
-    critics = LangevinCritics(langevin_cfg, sac)
-    return sac, critics, ThompsonActor(thompson_cfg, sac, critics)
+        return base, None, None
+    critics = LangevinCritics(langevin_cfg, base)
+    return base, critics, ThompsonActor(thompson_cfg, base, critics)
 
 
 @functools.lru_cache(maxsize=16)
-def _model_side(mbpo_cfg, dynamics_cfg, sac, env_name, capacity):
+def _model_side(mbpo_cfg, dynamics_cfg, base, env_name, capacity):
     """The (static) MBPO model side; cached like ``_agents``."""
-    return MBPO(mbpo_cfg, dynamics_cfg, sac, env_name, capacity)
+    return MBPO(mbpo_cfg, dynamics_cfg, base, env_name, capacity)
 
 
 def _pomp_args(cfg: TrainConfig):
-    return (cfg.pomp, cfg.dynamics, cfg.env) if cfg.agent in POMP_AGENTS else None
+    return (cfg.pomp, cfg.dynamics, cfg.env) if cfg.kind.learner == "pomp" else None
 
 
 def _pets_rng(cfg: TrainConfig) -> Optional[np.random.Generator]:
     """PETS-POMP's and eps-sac's own generator (the ε coin; the chains' minibatches, the
     uniform actions): a child of the run's SeedSequence that no other stream uses, so that
     POMP's and SAC's streams are untouched (with ε = 0 each is its base agent bit for bit)."""
-    if cfg.agent not in ("pets-pomp",) + EPSILON_AGENTS:
+    if not cfg.kind.own_rng:
         return None
     return np.random.default_rng(np.random.SeedSequence(cfg.seed, spawn_key=(100,)))
+
+
+def _agents_of(cfg: TrainConfig, env: Env):
+    """``_agents`` of a run: the PETS layer only for agents with chains."""
+    chains = cfg.kind.chains
+    return _agents(cfg.sac, cfg.langevin if chains else None, cfg.thompson if chains else None,
+                   env.obs_dim, env.act_dim, _pomp_args(cfg))
 
 
 def load_agent(config: TrainConfig, path: Optional[Path] = None):
     """The agent objects and states of a run's checkpoint (``checkpoint_path`` by default).
 
     Returns:
-      (sac, critics, thompson_actor, sac_state, ens_state, step); critics, actor and
-      ens_state are None for SAC.
+      (base, critics, thompson_actor, sac_state, ens_state, step): the base learner (SAC or
+      POMP); critics, actor and ens_state are None without the PETS layer.
     """
     path = Path(path) if path is not None else checkpoint_path(config)
     state = checkpoint.load(path, run_id_of(config))
     spec_env = Env(config.env, 0)
-    pets = config.agent in PETS_AGENTS
-    sac, critics, actor = _agents(config.sac, config.langevin if pets else None,
-                                  config.thompson if pets else None, spec_env.obs_dim,
-                                  spec_env.act_dim, _pomp_args(config))
+    base, critics, actor = _agents_of(config, spec_env)
     spec_env.close()
-    return sac, critics, actor, state.sac_state, state.ens_state, state.step
+    return base, critics, actor, state.sac_state, state.ens_state, state.step
 
 
 def load_dynamics(config: TrainConfig, path: Optional[Path] = None):
@@ -233,13 +237,9 @@ def _train(config: TrainConfig, resume: bool, store, stop_at: Optional[int],
     except v.ConfigError:
         env.close()
         raise
-    pets = cfg.agent in PETS_AGENTS
-    model_based = cfg.agent in MBPO_AGENTS
-    pomp = cfg.agent in POMP_AGENTS
-    eps_uniform = cfg.agent in EPSILON_AGENTS
-    sac, critics, actor = _agents(cfg.sac, cfg.langevin if pets else None,
-                                  cfg.thompson if pets else None, env.obs_dim, env.act_dim,
-                                  _pomp_args(cfg))
+    kind = cfg.kind
+    pets, model_based, pomp = kind.chains, kind.model_round, kind.learner == "pomp"
+    sac, critics, actor = _agents_of(cfg, env)
 
     ckpt = checkpoint_path(cfg)
     if stop_at is not None and not (cfg.checkpoint_every and stop_at % cfg.checkpoint_every == 0):
@@ -331,20 +331,10 @@ def _train(config: TrainConfig, resume: bool, store, stop_at: Optional[int],
                 action = rng.uniform(-1.0, 1.0, env.act_dim).astype(np.float32)
             else:
                 key, k_act = jax.random.split(key)
-                if pomp:  # D3P; PETS-POMP: with prob. ε the Thompson action, D3P's a start
-                    k_act, k_ts = jax.random.split(k_act)
-                    action, _ = sac.plan(k_act, sac_state, mstate.dynamics, obs, False)
-                    if pets and coin_rng.random() < epsilon_at(cfg.thompson, t):
-                        action, _ = actor.act(k_ts, sac_state, ens_state, obs, action)
-                        n_ts += 1
-                elif pets and rng.random() < epsilon_at(cfg.thompson, t):
-                    action, _ = actor.act(k_act, sac_state, ens_state, obs)
-                    n_ts += 1
-                elif eps_uniform and coin_rng.random() < epsilon_at(cfg.thompson, t):
-                    action = coin_rng.uniform(-1.0, 1.0, env.act_dim).astype(np.float32)
-                    n_ts += 1
-                else:
-                    action = sac.sample_action(sac_state.actor_params, obs, k_act)
+                action, explored = kind.act(k_act, ActInputs(
+                    sac, actor, sac_state, ens_state, mstate.dynamics if pomp else None, obs,
+                    coin_rng, epsilon_at(cfg.thompson, t), env.act_dim))
+                n_ts += explored
                 action = np.asarray(action)
                 if not np.all(np.isfinite(action)):
                     raise diverged(t, "action (the policy's or a chain's parameters)")
@@ -386,7 +376,7 @@ def _train(config: TrainConfig, resume: bool, store, stop_at: Optional[int],
                 if bad:
                     raise diverged(done, bad[0])
                 row["steps_per_sec"] = (done - s_log) / max(now - t_log, 1e-9)
-                if pets or eps_uniform:
+                if kind.epsilon:
                     row["epsilon"] = epsilon_at(cfg.thompson, t)
                     row["thompson_actions"] = n_ts
                 store.log_metrics(run_id, done, row)

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pets.config import POMP_AGENTS, TrainConfig, make_config
+from pets.agents import DEEP_AGENTS
+from pets.config import TrainConfig, make_config
 
 __all__ = ["TINY_MODEL_BASED", "TINY_POMP", "tiny_config"]
 
@@ -33,7 +34,7 @@ TINY_POMP = dict(
 def tiny_config(tmp_path: Path | None, agent: str, steps: int, **over) -> TrainConfig:
     """The tiny config of ``agent`` for ``steps`` environment steps (see the module doc)."""
     root = tmp_path or Path(".")
-    fields = {**TINY_MODEL_BASED, **(TINY_POMP if agent in POMP_AGENTS else {}),
+    fields = {**TINY_MODEL_BASED, **(TINY_POMP if DEEP_AGENTS[agent].learner == "pomp" else {}),
               "agent": agent, "steps": steps, "store": str(root / "r.sqlite"),
               "checkpoint_dir": str(root / "ck"), **over}
     return make_config(**fields)
