@@ -44,6 +44,7 @@ from .precision import jit
 from .replay import Batch, ReplayBuffer
 from .sac import SAC
 from .termination import termination_fn
+from .timings import ModelRoundTiming
 
 __all__ = ["MBPOConfig", "ModelState", "MBPO", "rollout_length", "model_capacity", "n_real",
            "mix", "to_disk", "from_disk"]
@@ -240,8 +241,7 @@ class MBPO:
         """Retrain the model on ``real`` and add one round of rollouts (at env step ``step``);
         the round's randomness comes from ``state.key`` and ``state.rng``.
 
-        ``timings``: a list to which the wall seconds of the two parts are appended, as
-        ``("fit", step, training rows, epochs, s)`` and ``("rollouts", step, k, s)`` (the dry
+        ``timings``: a list that gets the round's ``pets.timings.ModelRoundTiming`` (the dry
         run's calibration, ``pets.sweep.calibrate``); the numbers do not depend on it.
 
         Returns:
@@ -260,7 +260,6 @@ class MBPO:
             n_hold = min(int(n * self.dynamics.config.holdout_ratio),
                          self.dynamics.config.max_holdout)
             t1 = time.perf_counter()
-            timings.append(("fit", step, n - n_hold, int(fit.epochs), t1 - t0))
         k = rollout_length(cfg, step)
         buf = state.buffer
         if buf is None or k != state.k:
@@ -277,7 +276,8 @@ class MBPO:
             left -= c
             kept += int(alive.sum())
         if timings is not None:
-            timings.append(("rollouts", step, k, time.perf_counter() - t1))
+            timings.append(ModelRoundTiming(step, n - n_hold, int(fit.epochs), t1 - t0, k,
+                                            time.perf_counter() - t1))
         elites = np.asarray(dyn.elites)
         metrics = {"model_holdout_mse": float(np.asarray(fit.holdout_mse)[elites].mean()),
                    "model_epochs": int(fit.epochs), "rollout_length": k,

@@ -36,6 +36,7 @@ from lab.executor import PREALLOCATE, check_executor, execute
 from lab.validation import ConfigError
 
 from .sweepfile import DeepSweep, RunSpec
+from .timings import Timings
 
 __all__ = ["Recorder", "Job", "JobResult", "checkpoint_dir_for", "plan", "Plan", "run_sweep",
            "check_budget", "work", "next_job", "projection", "calibrate", "Calibration", "Cost", "run_cost", "speed_key"]
@@ -359,6 +360,20 @@ class Calibration(NamedTuple):
         return 1.0 / self.step_s if self.step_s > 0 else float("nan")
 
 
+def _calibration_fields(spec: RunSpec, steps: int) -> tuple[dict, int, int]:
+    """(the calibration run's fields, its warm-up steps, its logging window)."""
+    cfg = spec.config()
+    window = max(steps // 2, 1)
+    warm = min(cfg.learning_starts, max(cfg.sac.batch_size, 256))
+    warm = -(-warm // window) * window                # on a logging boundary
+    fields = {**dict(spec.fields), "learning_starts": warm, "steps": warm + 2 * window,
+              "eval_every": window, "eval_episodes": cfg.eval_episodes, "log_every": window,
+              "checkpoint_every": 0, "buffer_size": max(cfg.buffer_size, warm)}
+    if cfg.kind.model_round:
+        fields["model_train_freq"] = window
+    return fields, warm, window
+
+
 def calibrate(spec: RunSpec, steps: int = 300) -> Calibration:
     """Time ``spec``'s run on ``steps`` learning steps (two logging windows) after a short
     random warm-up, writing nothing (a ``Recorder`` for the store, no checkpoints).
@@ -369,25 +384,18 @@ def calibrate(spec: RunSpec, steps: int = 300) -> Calibration:
     at the largest data size. The first window and the first evaluation and round hold the
     compilation; the last of each are the steady costs (``Calibration``).
     """
+    from .config import make_config
     from .envs import Env
     from .train import train
 
     cfg = spec.config()
-    window = max(steps // 2, 1)
-    warm = min(cfg.learning_starts, max(cfg.sac.batch_size, 256))
-    warm = -(-warm // window) * window                # on a logging boundary
-    fields = {**dict(spec.fields), "learning_starts": warm, "steps": warm + 2 * window,
-              "eval_every": window, "eval_episodes": cfg.eval_episodes, "log_every": window,
-              "checkpoint_every": 0, "buffer_size": max(cfg.buffer_size, warm)}
-    model_based = cfg.kind.model_round
-    if model_based:
-        fields["model_train_freq"] = window
-    timings: list = []
+    fields, warm, window = _calibration_fields(spec, steps)
+    timings = Timings()
     with tempfile.TemporaryDirectory(prefix="pets-calibrate-") as tmp:
         recorder = Recorder()
         start = time.perf_counter()
-        train(_config(tuple(sorted(fields.items())), spec.seed, tmp), store=recorder,
-              timings=timings)
+        train(make_config(**fields, seed=spec.seed, store=os.devnull, checkpoint_dir=tmp,
+                          progress=False), store=recorder, timings=timings)
         total = time.perf_counter() - start
     sps = [(args[1], args[2]["steps_per_sec"]) for name, args in recorder.ops
            if name == "log_metrics" and "steps_per_sec" in args[2]]
@@ -395,13 +403,13 @@ def calibrate(spec: RunSpec, steps: int = 300) -> Calibration:
     if not sps or sps[-1][0] != end:
         nan = float("nan")
         return Calibration(nan, nan, nan)
-    evals = {e[1]: e[2] for e in timings if e[0] == "eval"}
-    episodes_of = {e[1]: e[3] for e in timings if e[0] == "eval"}
-    fits = [e for e in timings if e[0] == "fit"]
-    rolls = [e for e in timings if e[0] == "rollouts"]
+    evals = {e.step: e.seconds for e in timings.evals}
+    episodes_of = {e.step: e.episodes for e in timings.evals}
+    rounds = timings.rounds
     # The last window (end - window, end]: the evaluation at its start and the round at its
     # end ran inside it (an evaluation follows the log of its step, a round precedes it).
-    inside = evals.get(end - window, 0.0) + sum(e[-1] for e in fits + rolls if e[1] == end)
+    inside = evals.get(end - window, 0.0) + sum(r.fit_seconds + r.rollout_seconds
+                                                for r in rounds if r.step == end)
     step_s = max(window / sps[-1][1] - inside, 0.0) / window
     env = Env(cfg.env, 0)
     limit = env.max_episode_steps
@@ -413,13 +421,13 @@ def calibrate(spec: RunSpec, steps: int = 300) -> Calibration:
     made = max(evals.get(end, 0.0) - sum(t for _, t in episodes), 0.0)
     eval_s = made + eval_step_s * cfg.eval_episodes * limit
     fit_s = epochs = rollout_s = 0.0
-    if model_based and fits:
-        _, _, rows, epochs, seconds = fits[-1]
-        fit_s = seconds / max(rows * epochs, 1)
-        rollout_s = rolls[-1][-1] / max(rolls[-1][2], 1)
+    if cfg.kind.model_round and rounds:
+        last = rounds[-1]
+        fit_s, epochs = last.fit_seconds / max(last.rows * last.epochs, 1), last.epochs
+        rollout_s = last.rollout_seconds / max(last.length, 1)
     steady = (2 * window * step_s
               + sum(made + eval_step_s * sum(n for n, _ in e) for e in episodes_of.values())
-              + sum(fit_s * f[2] * f[3] + rollout_s * r[2] for f, r in zip(fits, rolls)))
+              + sum(fit_s * r.rows * r.epochs + rollout_s * r.length for r in rounds))
     return Calibration(step_s, max(total - steady, 0.0), eval_s, fit_s, int(epochs), rollout_s)
 
 

@@ -1,25 +1,28 @@
-"""The environment loop of SAC and PETS-SAC: the only place that holds mutable state.
+"""The environment loop of every deep agent: the only place that holds mutable state.
 
-``train(config) -> TrainResult`` runs one seed. Per environment step t (0-based):
+``train(config) -> TrainResult`` runs one seed. What an agent does is its row of the
+deep-agent table (``pets.agents.DEEP_AGENTS``); per environment step t (0-based,
+``pets.loop.core``):
 
-1. act — for t < ``learning_starts`` uniformly at random on the box; afterwards PETS-SAC,
-   with probability ε_t (``thompson.epsilon_at``), takes the Thompson-sampling action
-   (``ThompsonActor``: a uniformly chosen Langevin chain, maximised by Adam or DBAS), and
-   otherwise, like SAC, a sample of the policy (Algorithm 1); eps-sac, with the same ε_t,
-   takes a uniformly random action instead of the Thompson one (counted as ``thompson_actions``);
+1. act — for t < ``learning_starts`` uniformly at random on the box; afterwards by the
+   agent's acting rule: a policy sample (SAC, MBPO; Algorithm 1), with probability ε_t
+   (``thompson.epsilon_at``) the Thompson-sampling action (``ThompsonActor``: a uniformly
+   chosen Langevin chain, maximised by Adam or DBAS; PETS-SAC, PETS-MBPO), the D3P plan
+   (POMP; PETS-POMP's Thompson action gets it as one more start), or with probability ε_t
+   a uniform action (eps-sac; counted as ``thompson_actions``);
 2. step the environment; store ``(x, a, r, x', terminated)`` (a truncation only resets);
-3. once the buffer holds ``learning_starts`` transitions: one jitted SAC update of
-   ``gradient_steps`` steps over pre-sampled minibatches, and for PETS-SAC one jitted
-   update of the Langevin ensemble: ``burn_in`` steps of every chain (or of
-   ``chains_per_step`` random ones), each on its own minibatch.
+3. once the buffer holds ``learning_starts`` transitions: MBPO's model round when one is
+   due (model-based agents), one jitted update of the base learner of ``gradient_steps``
+   steps over pre-sampled minibatches (POMP's policy loss goes through the model), and
+   with the PETS layer one jitted update of the Langevin ensemble: ``burn_in`` steps of
+   every chain (or of ``chains_per_step`` random ones), each on its own minibatch.
 
-POMP and PETS-POMP (``pets.pomp``) run MBPO's model side, act with the D3P planner (the
-Thompson action of PETS-POMP gets D3P's action as one more start) and update with POMP's
-policy loss through the model (``update(state, batches, dynamics)``); PETS-POMP's ε coin and
-chain minibatches come from a generator of their own (``LoopState.pets_rng``), so that with
-ε = 0 it is POMP bit for bit; eps-sac's coin and uniform actions come from the same kind of
-generator, so that with ε = 0 it is SAC bit for bit. POMP's evaluations plan too (5 D3P
-iterations from the mean).
+Then the hooks (``pets.loop``): a row of metrics every ``log_every`` steps, an evaluation
+every ``eval_every`` steps (``pets.evaluation``; POMP's plan too, 5 D3P iterations from the
+mean), a checkpoint every ``checkpoint_every`` steps holding the whole ``LoopState``
+(``pets.checkpoint``); their outputs go to the store, TensorBoard and the progress bar.
+``resume=True`` continues from the latest checkpoint and gives the same numbers as the
+uninterrupted run (on CPU).
 
 A final evaluation always runs at the last step, whatever ``eval_every`` is (a resumed run
 with a larger budget redoes it at its new last step). Divergence is caught, not stored: a
@@ -30,42 +33,47 @@ good checkpoint is kept.
 
 Randomness: one ``np.random.SeedSequence(seed)`` whose children seed the training
 environment, the evaluation environments, the numpy generator (random warm-up actions, the
-ε coin, minibatch indices) and the JAX key (network init, policy samples, searches).
-
-Evaluation every ``eval_every`` steps (``pets.evaluation``). Checkpoints every
-``checkpoint_every`` steps hold the whole ``LoopState`` (``pets.checkpoint``);
-``resume=True`` continues from the latest one and gives the same numbers as the
-uninterrupted run (on CPU). The run's config lives in ``pets.config``, TensorBoard scalars
-in ``pets.board``.
+ε coin, minibatch indices) and the JAX key (network init, policy samples, searches); a
+fifth child seeds the model side (model-based agents). An agent with ``own_rng``
+(PETS-POMP, eps-sac) draws its ε coin, chain minibatches and uniform actions from a
+generator of its own (``LoopState.pets_rng``), so that with ε = 0 it is its base agent bit
+for bit. The run's config lives in ``pets.config``.
 """
 from __future__ import annotations
 
 import functools
-import time
 from pathlib import Path
 from typing import NamedTuple, Optional
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from . import checkpoint
 from lab import faults, jax_cache, validation as v
-from .board import Board
+
+from . import checkpoint
 from .checkpoint import LoopState, to_numpy
-from .agents import ActInputs
-from .config import (AGENTS, TrainConfig, checkpoint_path, config_from_json, jsonable, make_config,
+from .config import (AGENTS, TrainConfig, checkpoint_path, config_from_json, make_config,
                      run_id_of)
 from .envs import Env, seed_int
-from .evaluation import eval_seed, evaluate
+from .evaluation import evaluate
 from .langevin import LangevinCritics
-from .mbpo import MBPO, mix
+from .loop import core
+from .loop.board import Board
+from .loop.checkpointing import Checkpointer
+from .loop.core import Parts
+from .loop.evaluate import Evaluator
+from .loop.metrics_log import MetricsLog
+from .loop.progress import ProgressBar
+from .loop.sinks import Sinks
+from .loop.store_sink import StoreSink
+from .mbpo import MBPO
 from .pomp import POMPAgent
-from .precision import float32_mode, jit
+from .precision import float32_mode
 from .replay import ReplayBuffer, check_memory
 from .sac import SAC
 from .store import Store
-from .thompson import ThompsonActor, epsilon_at
+from .thompson import ThompsonActor
+from .timings import Timings
 
 __all__ = ["AGENTS", "TrainConfig", "TrainResult", "Diverged", "train", "make_config", "run_id_of",
            "checkpoint_path", "evaluate", "config_from_json", "load_agent", "load_dynamics"]
@@ -168,13 +176,13 @@ def load_dynamics(config: TrainConfig, path: Optional[Path] = None):
     return from_disk(ck["model"]).dynamics
 
 
-def _fresh(cfg: TrainConfig, sac, critics, env: Env, np_seq, jax_seq) -> LoopState:
+def _fresh(cfg: TrainConfig, base, critics, env: Env, np_seq, jax_seq) -> LoopState:
     """The loop state of step 0."""
     rng = np.random.default_rng(np_seq)
     key = jax.random.PRNGKey(seed_int(jax_seq))  # raw uint32 key: pickles as an array
     key, k_sac, k_ens = jax.random.split(key, 3)
     return LoopState(
-        step=0, sac_state=sac.init(k_sac),
+        step=0, sac_state=base.init(k_sac),
         ens_state=critics.init(k_ens) if critics is not None else None, key=key, rng=rng,
         buffer=ReplayBuffer(min(cfg.buffer_size, cfg.steps), env.obs_dim, env.act_dim),
         env_state=None, obs=env.reset(), ep_ret=0.0, ep_len=0, n_ts=0, evals=[],
@@ -192,13 +200,8 @@ _LIKELY = ("likely a learning rate too large (--critic-lr, --actor-lr, --alpha-l
            "--chain-lr) or, for the chains, --inverse-temperature too small")
 
 
-@jit
-def _all_finite(tree) -> jax.Array:
-    return jnp.all(jnp.array([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]))
-
-
 def train(config: TrainConfig, resume: bool = False, store=None,
-          stop_at: Optional[int] = None, timings: Optional[list] = None) -> TrainResult:
+          stop_at: Optional[int] = None, timings: Optional[Timings] = None) -> TrainResult:
     """Run (or resume) one training run; see the module docstring.
 
     Runs in ``pets.precision.float32_mode``: the same numbers, bit for bit, whether the
@@ -210,9 +213,8 @@ def train(config: TrainConfig, resume: bool = False, store=None,
     methods; ``pets.sweep`` passes one that records them for the sweep process to write).
     ``stop_at``: stop after that many steps (a multiple of ``checkpoint_every``, so its
     checkpoint holds the run), without the final evaluation; resuming continues exactly.
-    ``timings``: a list that gets the wall seconds of every evaluation (``("eval", step,
-    s, [(episode steps, s)])``) and model round (``MBPO.round``'s entries), for
-    ``pets.sweep.calibrate``; no number of the run depends on it.
+    ``timings``: a ``pets.timings.Timings`` that gets the wall seconds of every evaluation
+    and model round, for ``pets.cost.calibrate``; no number of the run depends on it.
 
     Raises:
       Diverged (a ConfigError): a non-finite number appeared; the run is marked failed.
@@ -223,37 +225,36 @@ def train(config: TrainConfig, resume: bool = False, store=None,
         return _train(config, resume, store, stop_at, timings)
 
 
-def _train(config: TrainConfig, resume: bool, store, stop_at: Optional[int],
-           timings: Optional[list] = None) -> TrainResult:
-    """``train``'s body (in float32 mode)."""
-    cfg = config
-    run_id = run_id_of(cfg)
-    root = np.random.SeedSequence(cfg.seed)
-    env_seq, eval_seq, np_seq, jax_seq = root.spawn(4)
-    env = Env(cfg.env, env_seq, cfg.sparse_threshold)
-    try:
-        check_memory(f"run {run_id}", cfg.env, min(cfg.buffer_size, cfg.steps), env.obs_dim,
-                     env.act_dim)
-    except v.ConfigError:
-        env.close()
-        raise
-    kind = cfg.kind
-    pets, model_based, pomp = kind.chains, kind.model_round, kind.learner == "pomp"
-    sac, critics, actor = _agents_of(cfg, env)
+class _Run(NamedTuple):
+    """A run ready to loop: its parts, state at the start, hooks and sinks."""
 
+    run_id: str
+    parts: Parts
+    state: LoopState
+    end: int
+    sinks: Sinks
+    log: MetricsLog
+    evaluator: Evaluator
+    checkpointer: Checkpointer
+
+
+def _start(cfg: TrainConfig, resume: bool, store, stop_at: Optional[int],
+           timings: Optional[Timings], env: Env, root: np.random.SeedSequence,
+           seqs: tuple) -> _Run:
+    """Build the agents, open the sinks and make the state of the first step (step 0, or
+    the checkpoint's when resuming); ``seqs``: the evaluation, numpy and JAX children of
+    the run's SeedSequence ``root``."""
+    run_id = run_id_of(cfg)
+    eval_seq, np_seq, jax_seq = seqs
+    base, critics, actor = _agents_of(cfg, env)
     ckpt = checkpoint_path(cfg)
     if stop_at is not None and not (cfg.checkpoint_every and stop_at % cfg.checkpoint_every == 0):
         raise v.ConfigError(f"stop_at must be a multiple of checkpoint_every="
                             f"{cfg.checkpoint_every}, got {stop_at!r}")
     end = cfg.steps if stop_at is None else min(stop_at, cfg.steps)
-    store = Store(cfg.store) if store is None else store
-    store.start_run(run_id, run_id.rsplit("-", 1)[1], cfg.agent, cfg.env, cfg.seed,
-                    jsonable(cfg))
+    store = StoreSink(Store(cfg.store) if store is None else store, run_id)
+    store.start(cfg)
     board = Board(cfg.tensorboard, run_id)
-
-    def periodic(step: int) -> bool:
-        return bool(cfg.eval_every) and step % cfg.eval_every == 0
-
     resuming = resume and (ckpt.exists() or checkpoint.previous(ckpt).exists())
     if resuming:
         s = checkpoint.load(ckpt, run_id, env, start_over=f"rerun without --resume to start "
@@ -261,160 +262,74 @@ def _train(config: TrainConfig, resume: bool, store, stop_at: Optional[int],
         # A larger budget than the interrupted run's: allocate what the uninterrupted run
         # would have (capacity min(buffer_size, steps) keeps short runs small).
         s.buffer.grow(min(cfg.buffer_size, cfg.steps))
-        store.truncate_after(run_id, s.step)
-        if not periodic(s.step) and s.step < cfg.steps:
-            store.delete_eval(run_id, s.step)  # the shorter run's final one; redone at the end
     else:
-        s = _fresh(cfg, sac, critics, env, np_seq, jax_seq)
-    start = s.step
-    # The loop's mutable locals, unpacked once (written back into a LoopState to save).
-    sac_state, ens_state, key, rng, buffer = s.sac_state, s.ens_state, s.key, s.rng, s.buffer
-    obs, ep_ret, ep_len, n_ts, evals, ep_returns = (s.obs, s.ep_ret, s.ep_len, s.n_ts,
-                                                    s.evals, s.ep_returns)
-    pets_rng = s.pets_rng
-    coin_rng = rng if pets_rng is None else pets_rng  # the ε coin and the chains' batches
-    last_good = start if resuming else None
-    model, mstate = None, s.model
-    if model_based:  # MBPO (pets.mbpo); its seed is a new child: the others stay as SAC's
-        model = _model_side(cfg.mbpo, cfg.dynamics, sac, cfg.env, min(cfg.buffer_size, cfg.steps))
-        if mstate is None:
-            mstate = model.init(root.spawn(1)[0])
+        s = _fresh(cfg, base, critics, env, np_seq, jax_seq)
+    model = None
+    if cfg.kind.model_round:  # MBPO (pets.mbpo); its seed is a new child: the others stay as SAC's
+        model = _model_side(cfg.mbpo, cfg.dynamics, base, cfg.env, min(cfg.buffer_size, cfg.steps))
+        if s.model is None:
+            s = s._replace(model=model.init(root.spawn(1)[0]))
+    sinks = Sinks(store, board, ProgressBar(cfg, s.step))
+    evaluator = Evaluator(cfg, base, eval_seq, sinks, None if timings is None else timings.evals)
+    if resuming:  # the shorter run's final evaluation is redone at the end
+        store.resumed(s.step, not evaluator.due(s.step) and s.step < cfg.steps)
+    parts = Parts(cfg, cfg.kind, env, base, critics, actor, model,
+                  None if timings is None else timings.rounds)
+    return _Run(run_id, parts, s, end, sinks, MetricsLog(cfg, sinks, s.step), evaluator,
+                Checkpointer(cfg, run_id, ckpt, env, store, s.step if resuming else None))
 
-    def sample(num_batches: int, batch_size: int, gen: np.random.Generator = rng):
-        """Minibatches for SAC and the chains: MBPO's real/model mix, or the replay buffer."""
-        if model_based:
-            return mix(cfg.mbpo, gen, buffer, mstate.buffer, num_batches, batch_size)
-        return buffer.sample(gen, num_batches, batch_size)
 
-    from tqdm.auto import tqdm
+def _result(r: _Run, steps: int, s: LoopState) -> TrainResult:
+    return TrainResult(r.run_id, steps, s.evals, s.ep_returns, to_numpy(s.sac_state),
+                       to_numpy(s.ens_state) if r.parts.kind.chains else None, s.n_ts, s.model)
 
-    bar = tqdm(total=cfg.steps, initial=start, disable=not cfg.progress, unit="step",
-               desc=f"{cfg.agent} {cfg.env} s{cfg.seed}", mininterval=1.0, dynamic_ncols=True)
-    last_metrics, t_log, s_log = {}, time.perf_counter(), start
-    k_chains, burn_in = cfg.langevin.chains, cfg.langevin.burn_in
-    B, G = cfg.sac.batch_size, cfg.sac.gradient_steps
 
-    def diverged(step: int, what: str) -> Diverged:
-        store.set_progress(run_id, last_good or 0, "failed")
-        kept = (f"last good checkpoint (step {last_good}) kept at {ckpt}" if last_good
-                else "no checkpoint was written")
-        return Diverged(f"training diverged at step {step}: non-finite {what}, {_LIKELY}; "
-                        f"{kept}")
-
-    def evaluation(step: int) -> None:
-        act = None
-        if pomp:  # D3P from the policy mean; its elite draws from a child of the eval seed
-            seq = eval_seed(eval_seq, step)
-            base = jax.random.PRNGKey(seed_int(np.random.SeedSequence(
-                seq.entropy, spawn_key=seq.spawn_key + (1,))))
-            count = iter(range(1 << 30))
-            act = lambda o: sac.plan(jax.random.fold_in(base, next(count)),  # noqa: E731
-                                     sac_state, mstate.dynamics, o, True)[0]
-        t0, lengths = time.perf_counter(), None if timings is None else []
-        rets = evaluate(sac, sac_state.actor_params, cfg.env, eval_seed(eval_seq, step),
-                        cfg.eval_episodes, act, lengths, cfg.sparse_threshold)
-        if timings is not None:
-            timings.append(("eval", step, time.perf_counter() - t0, lengths))
-        if not np.all(np.isfinite(rets)):
-            raise diverged(step, "evaluation return")
-        evals.append((step, float(np.mean(rets)), float(np.std(rets))))
-        store.log_eval(run_id, step, rets)
-        board.scalars(step, {"eval/mean_return": np.mean(rets)})
-        bar.set_postfix(ret=f"{ep_ret:.0f}", eval=f"{np.mean(rets):.0f}", refresh=False)
-
-    done = start
+def _train(cfg: TrainConfig, resume: bool, store, stop_at: Optional[int],
+           timings: Optional[Timings] = None) -> TrainResult:
+    """``train``'s body (in float32 mode): the loop over the steps, then the hooks."""
+    root = np.random.SeedSequence(cfg.seed)
+    env_seq, *seqs = root.spawn(4)
+    env = Env(cfg.env, env_seq, cfg.sparse_threshold)
     try:
-        for t in range(start, end):
+        check_memory(f"run {run_id_of(cfg)}", cfg.env, min(cfg.buffer_size, cfg.steps),
+                     env.obs_dim, env.act_dim)
+    except v.ConfigError:
+        env.close()
+        raise
+    r = _start(cfg, resume, store, stop_at, timings, env, root, tuple(seqs))
+    s, start, metrics = r.state, r.state.step, {}
+    try:
+        for t in range(start, r.end):
             faults.raise_pending()     # a signal whose exception a finalizer swallowed
-            # 1. act
-            if t < cfg.learning_starts:
-                action = rng.uniform(-1.0, 1.0, env.act_dim).astype(np.float32)
-            else:
-                key, k_act = jax.random.split(key)
-                action, explored = kind.act(k_act, ActInputs(
-                    sac, actor, sac_state, ens_state, mstate.dynamics if pomp else None, obs,
-                    coin_rng, epsilon_at(cfg.thompson, t), env.act_dim))
-                n_ts += explored
-                action = np.asarray(action)
-                if not np.all(np.isfinite(action)):
-                    raise diverged(t, "action (the policy's or a chain's parameters)")
-            # 2. step; truncation resets but is not stored (it does not change the target)
-            next_obs, reward, term, trunc = env.step(action)
-            buffer.add(obs, action, reward, next_obs, term)
-            ep_ret, ep_len = ep_ret + reward, ep_len + 1
-            obs = next_obs
-            if term or trunc:
-                if not np.isfinite(ep_ret):
-                    raise diverged(t + 1, "training episode return")
-                ep_returns.append((t + 1, ep_ret))
-                store.log_metrics(run_id, t + 1, {"train/episode_return": ep_ret,
-                                                  "train/episode_length": ep_len})
-                board.scalars(t + 1, {"train/episode_return": ep_ret})
-                bar.set_postfix(ret=f"{ep_ret:.0f}", refresh=False)
-                obs, ep_ret, ep_len = env.reset(), 0.0, 0
-            # 3. learn
-            if len(buffer) >= cfg.learning_starts:
-                if model_based and (t + 1 - cfg.learning_starts) % cfg.mbpo.model_train_freq == 0:
-                    mstate, _ = model.round(mstate, sac_state, buffer, t + 1, timings)
-                aux = (mstate.dynamics,) if pomp else ()  # POMP's policy loss needs the model
-                sac_state, last_metrics = sac.update_donated(sac_state, sample(G, B), *aux)
-                if pets:
-                    batches = sample(burn_in * k_chains, B, coin_rng)
-                    batches = jax.tree.map(
-                        lambda x: x.reshape((burn_in, k_chains) + x.shape[1:]), batches)
-                    ens_state, lm = critics.update_donated(ens_state, sac_state, batches)
-                    last_metrics = {**last_metrics, **lm}
-                if model_based and mstate.metrics:  # the last round's, checkpointed with it
-                    last_metrics = {**last_metrics, **mstate.metrics}
-            done = t + 1
-            bar.update(1)
-
-            if done % cfg.log_every == 0 and last_metrics:
-                now = time.perf_counter()
-                row = {k: float(val) for k, val in last_metrics.items()}
-                bad = sorted(k for k, val in row.items() if not np.isfinite(val))
-                if bad:
-                    raise diverged(done, bad[0])
-                row["steps_per_sec"] = (done - s_log) / max(now - t_log, 1e-9)
-                if kind.epsilon:
-                    row["epsilon"] = epsilon_at(cfg.thompson, t)
-                    row["thompson_actions"] = n_ts
-                store.log_metrics(run_id, done, row)
-                board.scalars(done, row)
-                t_log, s_log = now, done
-            if periodic(done):
-                evaluation(done)
-            if cfg.checkpoint_every and done % cfg.checkpoint_every == 0:
-                if not bool(_all_finite((sac_state, ens_state))):
-                    raise diverged(done, "network parameters")
-                checkpoint.save(ckpt, run_id, LoopState(
-                    done, sac_state, ens_state, key, rng, buffer, None, obs, ep_ret, ep_len,
-                    n_ts, evals, ep_returns, mstate, pets_rng), env)
-                last_good = done
-                store.set_progress(run_id, done, "running")
-        if end < cfg.steps:            # stopped at a checkpoint (a sweep's segment)
-            return TrainResult(run_id, max(end, start), evals, ep_returns, to_numpy(sac_state),
-                               to_numpy(ens_state) if pets else None, n_ts, mstate)
+            s, action = core.act(r.parts, s, t)
+            s, episode = core.env_step(r.parts, s, t, action)
+            if episode is not None:
+                r.sinks.episode(episode)
+            s, learned = core.learn(r.parts, s, t)
+            metrics = metrics if learned is None else learned
+            s = s._replace(step=t + 1)
+            r.sinks.progress.advance()
+            r.log(s, metrics)
+            if r.evaluator.due(s.step):
+                s = r.evaluator(s, s.step)
+            if r.checkpointer.due(s.step):
+                r.checkpointer(s)
+        if r.end < cfg.steps:          # stopped at a checkpoint (a sweep's segment)
+            return _result(r, max(r.end, start), s)
         # The final evaluation, whatever eval_every is (after the last checkpoint, which
         # therefore never holds it: a resumed longer run evaluates at its own last step).
         final = max(cfg.steps, start)
-        if not (evals and evals[-1][0] == final):
-            evaluation(final)
-        store.set_progress(run_id, final, "done")
+        if not (s.evals and s.evals[-1][0] == final):
+            s = r.evaluator(s, final)
+        r.sinks.store.progress(final, "done")
+    except core.NonFinite as err:
+        r.sinks.store.progress(r.checkpointer.last_good or 0, "failed")
+        raise Diverged(f"training diverged at step {err.step}: non-finite {err.what}, "
+                       f"{_LIKELY}; {r.checkpointer.kept()}") from None
     except KeyboardInterrupt as err:   # Ctrl-C or SIGTERM (lab.faults): say what is kept
-        # The file, not last_good: the signal may land after a checkpoint's rename and
-        # before last_good is updated.
-        last_good = checkpoint.header_step(ckpt) or last_good
-        err.kept = (f"run {run_id} stopped at step {done}; " + (
-            f"its checkpoint of step {last_good} is kept at {ckpt} (rows logged after it are "
-            f"redone), rerun with --resume to continue from it" if last_good is not None
-            else f"no checkpoint was written yet (checkpoint_every={cfg.checkpoint_every}), "
-                 f"rerun to start it over"))
+        r.checkpointer.interrupted(err, s.step)
         raise
     finally:
-        bar.close()
-        board.close()
         env.close()
-        store.close()
-    return TrainResult(run_id, final, evals, ep_returns, to_numpy(sac_state),
-                       to_numpy(ens_state) if pets else None, n_ts, mstate)
+        r.sinks.close()
+    return _result(r, final, s)

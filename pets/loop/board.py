@@ -1,10 +1,15 @@
-"""Optional TensorBoard scalars (tensorboardX, in the ``deep`` extra); a no-op without a directory."""
+"""TensorBoard as a sink of the loop (tensorboardX, in the ``deep`` extra); a no-op without a
+directory."""
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
+
 from lab import validation as v
+
+from .core import Episode
 
 __all__ = ["Board"]
 
@@ -26,6 +31,15 @@ class Board:
         if self.writer is not None:
             for k, val in values.items():
                 self.writer.add_scalar(k, float(val), step)
+
+    def episode(self, ep: Episode) -> None:
+        self.scalars(ep.step, {"train/episode_return": ep.ret})
+
+    def metrics(self, step: int, row: dict) -> None:
+        self.scalars(step, row)
+
+    def evaluation(self, step: int, returns, ep_ret: float) -> None:
+        self.scalars(step, {"eval/mean_return": np.mean(returns)})
 
     def close(self) -> None:
         if self.writer is not None:
