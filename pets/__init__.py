@@ -1,5 +1,6 @@
-"""Deep-RL side: SAC, MBPO and POMP, and the PETS layer over each (PETS-SAC, PETS-MBPO, GB- and
-GF-PETS-POMP; the paper's Algorithm 1) on Gymnasium MuJoCo v5.
+"""Deep-RL side: SAC, MBPO and POMP, the PETS layer over each (PETS-SAC, PETS-MBPO, GB- and
+GF-PETS-POMP; the paper's Algorithm 1) and the ε-uniform control eps-sac, on Gymnasium
+MuJoCo v5.
 
 Modules (each importable alone):
 
@@ -13,15 +14,20 @@ Modules (each importable alone):
   chain updated every step in one program), noisy Adam, burn-in, Eq. 8's prior;
 * ``thompson`` — the ε-Thompson-sampling action: Adam ascent or DBAS (EM Gaussian mixture);
 * ``presets`` — the paper's per-environment PETS hyperparameters;
+* ``agents`` — the deep-agent table: one row per agent (how it acts, learns, does a model
+  round, which settings enter its run id);
 * ``config`` — ``TrainConfig``, ``make_config`` (defaults < preset < fields), run identity;
 * ``checkpoint`` — ``save`` / ``load`` of the loop's one ``LoopState`` NamedTuple;
-* ``evaluation`` / ``board`` — deterministic evaluation; optional TensorBoard scalars;
-* ``train`` / ``store`` / ``cli`` — the environment loop (divergence caught, a final
-  evaluation always), SQLite tables, ``train`` command;
+* ``evaluation`` — deterministic evaluation;
+* ``train`` / ``loop`` / ``store`` / ``cli`` — the environment loop (divergence caught, a
+  final evaluation always) and its step, hooks (metrics, evaluation, checkpoints) and sinks
+  (store, TensorBoard, progress bar), SQLite tables, ``train`` command;
 * ``dynamics`` / ``termination`` / ``mbpo`` — MBPO's ensemble, termination rules, rollouts;
 * ``d3p`` / ``pomp`` — POMP's D3P planner and the agent over SAC + MBPO's model (PETS-POMP
   adds the Thompson layer in ``train``);
 * ``diversity`` — Figure 4's rollouts from one state;
 * ``sweepfile`` / ``sweep_presets`` / ``sweep`` / ``cli_sweep`` — deep studies as TOML grids,
-  the paper's figures as presets, run by the shared executors (``lmclsvi train-sweep``).
+  the paper's figures as presets, run by the shared executors (``lmclsvi train-sweep``);
+* ``timings`` / ``cost`` — the wall-clock records of evaluations and model rounds, and the
+  cost model of a sweep's dry run (stored speeds, calibration, projection).
 """

@@ -131,8 +131,9 @@ def cmd_train_sweep(args, extra) -> int:
           f"{len(plan.done)} done and {len(plan.failed)} failed in {settings.store}, "
           f"{len(plan.todo)} to train")
     if args.dry_run:
-        _print_plan(runner.projection(plan, runner.stored_speeds(speeds),
-                                      settings.calibrate_steps), settings)
+        from . import cost
+        _print_plan(cost.projection(plan, cost.stored_speeds(speeds), settings.calibrate_steps),
+                    settings)
         return 0
     try:
         done = runner.run_sweep(deep, settings.store, settings.executor, settings.workers,

@@ -29,7 +29,7 @@ def evaluate(sac, actor_params, env_name: str, seq: np.random.SeedSequence,
     """Returns of ``episodes`` episodes with the deterministic action tanh(μ(x)), or with
     ``act(obs) -> action`` if given (POMP's planner from the policy mean); in float32 mode,
     like training. ``lengths``: a list that gets each episode's (number of steps, wall
-    seconds) (``pets.sweep.calibrate``). ``threshold``: a sparse-reward env's threshold."""
+    seconds) (``pets.cost.calibrate``). ``threshold``: a sparse-reward env's threshold."""
     with float32_mode():
         return _evaluate(sac, actor_params, env_name, seq, episodes, act, lengths, threshold)
 

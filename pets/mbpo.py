@@ -242,7 +242,7 @@ class MBPO:
         the round's randomness comes from ``state.key`` and ``state.rng``.
 
         ``timings``: a list that gets the round's ``pets.timings.ModelRoundTiming`` (the dry
-        run's calibration, ``pets.sweep.calibrate``); the numbers do not depend on it.
+        run's calibration, ``pets.cost.calibrate``); the numbers do not depend on it.
 
         Returns:
           (state, metrics): model_holdout_mse (mean over elites), model_epochs,

@@ -89,13 +89,14 @@ def sandbox(tmp_path_factory, monkeypatch):
     monkeypatch.setattr(paper_figures.theory, "draw", _accept)
     monkeypatch.setattr(proofs_check, "run_checks", _accept)
     try:
+        import pets.cost
         import pets.sweep
         import pets.train
         monkeypatch.setattr(pets.train, "train", _accept)
         monkeypatch.setattr(pets.sweep, "run_sweep", _accept)
         # a dry run's calibration would train: a measured speed without the work
-        monkeypatch.setattr(pets.sweep, "calibrate",
-                            lambda spec, steps: pets.sweep.Calibration(0.01, 3.0, 1.0))
+        monkeypatch.setattr(pets.cost, "calibrate",
+                            lambda spec, steps: pets.cost.Calibration(0.01, 3.0, 1.0))
     except ImportError:            # without the 'deep' extra, train must still be one line
         pass
     (root / "deep.toml").write_text(

@@ -15,7 +15,7 @@ pytest.importorskip("flax")
 pytest.importorskip("gymnasium")
 
 from lmclsvi.cli import main  # noqa: E402
-from pets import checkpoint, sweep as runner  # noqa: E402
+from pets import checkpoint, cost as cost_model, sweep as runner  # noqa: E402
 from pets.config import AGENTS  # noqa: E402
 from pets.sweep_presets import PRESETS, preset  # noqa: E402
 from pets.sweepfile import SweepFileError, load  # noqa: E402
@@ -294,8 +294,8 @@ def test_dry_run_prints_the_grid_and_cost_from_stored_speeds_and_writes_nothing(
     monkeypatch.chdir(tmp_path)
     before = _digests(tmp_path)
     calls = []
-    monkeypatch.setattr(runner, "calibrate", lambda spec, steps: calls.append(spec) or
-                        runner.Calibration(step_s=0.01, compile_s=30.0, eval_s=2.0))
+    monkeypatch.setattr(cost_model, "calibrate", lambda spec, steps: calls.append(spec) or
+                        cost_model.Calibration(step_s=0.01, compile_s=30.0, eval_s=2.0))
     assert main(["train-sweep", str(longer), "--store", "s.sqlite", "--dry-run"]) == 0
     out = capsys.readouterr().out
     assert "0 done and 0 failed" in out and "2 to train" in out
@@ -408,25 +408,25 @@ def test_figures_deep_and_export_refuse_bad_input_in_one_line(uninterrupted, tmp
 
 def test_run_cost_counts_the_steps_evaluations_and_refits_left():
     from pets.config import make_config
-    cal = runner.Calibration(step_s=0.01, compile_s=5.0, eval_s=2.0, fit_s=1e-5, epochs=10,
-                             rollout_s=0.1)
+    cal = cost_model.Calibration(step_s=0.01, compile_s=5.0, eval_s=2.0, fit_s=1e-5,
+                                 epochs=10, rollout_s=0.1)
     cfg = make_config(agent="mbpo", env="InvertedPendulum-v5", steps=2500, learning_starts=500,
                       eval_every=500, model_train_freq=250, rollout_schedule=(1, 15, 1, 1),
                       buffer_size=10_000, store=os.devnull)
     # 2000 learning steps; evaluations at 500, ..., 2500; refits at 500, 750, ..., 2500
     # (N = step, 80% of it trains: 10,800 rows in all) each with 1 x rollout_s (k = 1).
-    cost = runner.run_cost(cfg, 0, cal)
+    cost = cost_model.run_cost(cfg, 0, cal)
     assert cost.train == pytest.approx(20.0) and cost.evals == pytest.approx(10.0)
     assert cost.model == pytest.approx(10_800 * 10 * 1e-5 + 9 * 0.1)
     # resumed at 1000: 1500 steps, evaluations 1500 / 2000 / 2500, refits 1250 ... 2500
-    left = runner.run_cost(cfg, 1000, cal)
+    left = cost_model.run_cost(cfg, 1000, cal)
     assert (left.train, left.evals) == (pytest.approx(15.0), pytest.approx(6.0))
     assert left.model == pytest.approx(9000 * 10 * 1e-5 + 6 * 0.1)
     # the final evaluation counts where the budget is no multiple of eval_every; SAC: no model
     sac = make_config(agent="sac", env="InvertedPendulum-v5", steps=2500, learning_starts=500,
                       eval_every=1000, store=os.devnull)
-    assert runner.run_cost(sac, 0, cal) == (pytest.approx(20.0), pytest.approx(6.0), 0.0)
-    assert runner.run_cost(sac, 2500, cal).total == 0.0
+    assert cost_model.run_cost(sac, 0, cal) == (pytest.approx(20.0), pytest.approx(6.0), 0.0)
+    assert cost_model.run_cost(sac, 2500, cal).total == 0.0
 
 
 def test_calibration_times_compilation_evaluations_and_model_rounds_apart():
@@ -437,13 +437,13 @@ def test_calibration_times_compilation_evaluations_and_model_rounds_apart():
                               'ensemble_size = 3, elites = 2 },'))
     spec = next(r for r in sweep.runs if r.config().agent == "mbpo")
     start = time.perf_counter()
-    cal = runner.calibrate(spec, 40)
+    cal = cost_model.calibrate(spec, 40)
     wall = time.perf_counter() - start
     assert all(x > 0 for x in (cal.step_s, cal.eval_s, cal.fit_s, cal.rollout_s, cal.epochs))
     steady = (40 * cal.step_s
               + sum(cal.fit_s * 0.8 * n * cal.epochs + cal.rollout_s for n in (80, 100, 120)))
     assert 0 < cal.compile_s <= wall and cal.compile_s > steady
-    cost = runner.run_cost(spec.config(), 0, cal)
+    cost = cost_model.run_cost(spec.config(), 0, cal)
     assert cost.model > 0 and cost.evals == pytest.approx(2 * cal.eval_s)
 
 
