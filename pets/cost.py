@@ -180,7 +180,8 @@ def run_cost(cfg, done: int, cal: Calibration) -> Cost:
         n_evals += 1                                     # the final evaluation
     model = 0.0
     if cfg.kind.model_round and cal.fit_s > 0:
-        freq, ls, cap = cfg.mbpo.model_train_freq, cfg.learning_starts, min(cfg.buffer_size, cfg.steps)
+        freq, ls = cfg.mbpo.model_train_freq, cfg.learning_starts
+        cap = min(cfg.buffer_size, cfg.steps)
         first = ls + -(-max(done + 1 - ls, 0) // freq) * freq        # the first round left
         for r in range(first, cfg.steps + 1, freq):
             n = min(r, cap)
