@@ -14,11 +14,15 @@ Modules (each importable alone):
   chain updated every step in one program), noisy Adam, burn-in, Eq. 8's prior;
 * ``thompson`` — the ε-Thompson-sampling action: Adam ascent or DBAS (EM Gaussian mixture);
 * ``presets`` — the paper's per-environment PETS hyperparameters;
+* ``agents`` — the deep-agent table: one row per agent (how it acts, learns, does a model
+  round, which settings enter its run id);
 * ``config`` — ``TrainConfig``, ``make_config`` (defaults < preset < fields), run identity;
 * ``checkpoint`` — ``save`` / ``load`` of the loop's one ``LoopState`` NamedTuple;
-* ``evaluation`` / ``board`` — deterministic evaluation; optional TensorBoard scalars;
-* ``train`` / ``results`` / ``cli`` — the environment loop (divergence caught, a final
-  evaluation always), the SQLite tables and every query of them, ``train`` command;
+* ``evaluation`` — deterministic evaluation;
+* ``train`` / ``loop`` / ``results`` / ``cli`` — the environment loop (divergence caught, a
+  final evaluation always) and its step, hooks (metrics, evaluation, checkpoints) and sinks
+  (store, TensorBoard, progress bar), the SQLite tables and every query of them, ``train``
+  command;
 * ``dynamics`` / ``termination`` / ``mbpo`` — MBPO's ensemble, termination rules, rollouts;
 * ``d3p`` / ``pomp`` — POMP's D3P planner and the agent over SAC + MBPO's model (PETS-POMP
   adds the Thompson layer in ``train``);
@@ -26,4 +30,6 @@ Modules (each importable alone):
 * ``sweepfile`` / ``sweep_presets`` / ``sweep`` / ``cli_sweep`` — deep studies as TOML grids,
   the paper's figures as presets, run by the shared executors (``lmclsvi train-sweep``);
   ``sweep_results`` — a sweep's evaluation curves (``lmclsvi results export --train-sweep``).
+* ``timings`` / ``cost`` — the wall-clock records of evaluations and model rounds, and the
+  cost model of a sweep's dry run (stored speeds, calibration, projection).
 """
