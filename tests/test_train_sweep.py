@@ -206,7 +206,11 @@ def test_kill_9_loses_at_most_one_interval_and_the_resumed_sweep_is_bit_identica
             db.close()
         except sqlite3.OperationalError:
             continue
-        if any(120 <= n < 240 for _, n, _ in progress):   # metrics start at 120
+        # Mid-run, with a checkpoint file past the first metrics row (80): the sweep writes a
+        # job's rows before its checkpoint, so the store alone can be one interval ahead.
+        ckdir = runner.checkpoint_dir_for(store)
+        if any(120 <= n < 240 and (checkpoint.header_step(ckdir / f"{rid}.pkl") or 0) >= 120
+               for rid, n, _ in progress):
             break
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
