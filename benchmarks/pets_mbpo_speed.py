@@ -69,7 +69,7 @@ def rollout_seconds(mcfg, dcfg, sac, sac_state, buf, state, dyn, n: int, k: int)
     m.round(start, sac_state, buf, 0)                                       # compile
     timings: list = []
     out, metrics = m.round(start, sac_state, buf, 0, timings)
-    seconds = next(t[-1] for t in timings if t[0] == "rollouts")
+    seconds = timings[-1].rollout_seconds            # the round's ModelRoundTiming
     return seconds, metrics["rollout_mean_length"], out.buffer
 
 
