@@ -103,7 +103,7 @@ def cmd_figures_deep(args, extra) -> int:
     if args.csv is not None:
         if args.sweep_file is None:
             raise UsageError("--csv needs --sweep-file, the sweep file whose runs it holds")
-        figures = draw_csv(args.csv, _sweep_file(args.sweep_file), args.out, args.solved_at)
+        figures = draw_csv(args.csv, args.sweep_file, args.out, args.solved_at)
         source = args.csv
     else:
         if args.sweep_file is not None:
@@ -118,23 +118,6 @@ def cmd_figures_deep(args, extra) -> int:
               f"(and {f.paths[1].name}; data {f.csv})")
         print("\n".join(f.table))
     return 0
-
-
-def _sweep_file(name: str) -> Path:
-    """A sweep file path, or a preset's name (written to a temporary file)."""
-    path = Path(name)
-    if path.is_file():
-        return path
-    from pets.sweep_presets import PRESETS
-
-    if name not in PRESETS:
-        raise UsageError(f"--sweep-file: no file {name} and no preset of that name "
-                         f"(presets: {', '.join(PRESETS)})")
-    import tempfile
-
-    tmp = Path(tempfile.mkdtemp()) / f"{name}.toml"
-    tmp.write_text(PRESETS[name])
-    return tmp
 
 
 def cmd_demo(args, extra) -> int:

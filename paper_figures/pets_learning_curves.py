@@ -58,15 +58,19 @@ def load_runs(store: str | Path) -> list[tuple]:
     return out
 
 
-def write_csv(rows: list[tuple], path: str | Path) -> Path:
-    """The evaluation curves as CSV (env, label, run_id, seed, step, mean_return)."""
+CSV_COLUMNS = ("env", "label", "run_id", "seed", "step", "mean_return")
+
+
+def write_csv(rows: list[tuple], path: str | Path, columns: tuple = CSV_COLUMNS) -> Path:
+    """The evaluation curves as CSV, one row per (run, evaluation) with ``columns`` (by
+    default env, label, run_id, seed, step, mean_return)."""
     import csv
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["env", "label", "run_id", "seed", "step", "mean_return"])
+        w.writerow(columns)
         w.writerows(rows)
     return path
 

@@ -27,7 +27,7 @@ from typing import NamedTuple, Optional
 from lab.validation import UsageError
 from pets.sweep_results import COLUMNS, evaluations, run_configs
 
-from .pets_learning_curves import describe, group_curves, plot, summary
+from .pets_learning_curves import describe, group_curves, plot, summary, write_csv
 
 __all__ = ["Figure", "draw", "draw_csv", "read_csv"]
 
@@ -49,15 +49,6 @@ def _heading(sweep: str, study: str, env: str, configs: list[dict], curves: dict
     return f"{describe(env, configs)}, {n} seed{plural} per curve ({where})"
 
 
-def _write_csv(rows, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(COLUMNS)
-        w.writerows(rows)
-    return path
-
-
 def draw(store: str | Path, sweep: str, out: str | Path,
          csv_dir: str | Path | None = None, solved_at: float | None = None) -> list[Figure]:
     """Draw every figure of train-sweep ``sweep`` into ``out`` and write its CSV into
@@ -76,7 +67,8 @@ def draw(store: str | Path, sweep: str, out: str | Path,
         ids = {r.run_id for r in mine}
         note = _heading(sweep, study, env, [configs[i] for i in sorted(ids)], curves)
         paths = plot(env, curves, Path(out), name=f"{sweep}_{study}", note=note)
-        table_csv = _write_csv(mine, Path(csv_dir or out) / f"{sweep}_{study}_{env}.csv")
+        table_csv = write_csv(mine, Path(csv_dir or out) / f"{sweep}_{study}_{env}.csv",
+                              COLUMNS)
         figures.append(Figure(study, env, paths, len(ids), summary(curves, solved_at),
                               table_csv))
     return figures
@@ -99,14 +91,14 @@ def read_csv(path: str | Path) -> list[dict]:
 
 def draw_csv(csv_path: str | Path, sweep_file: str | Path, out: str | Path,
              solved_at: float | None = None) -> list[Figure]:
-    """Re-plot a figure from its CSV; ``sweep_file`` (the TOML whose runs made it) gives the
-    heading's budget and network. One-line ``UsageError`` if the CSV's runs are not the
-    sweep file's runs (checked by run id)."""
+    """Re-plot a figure from its CSV; ``sweep_file`` (the TOML whose runs made it, or a
+    preset's name) gives the heading's budget and network. One-line ``UsageError`` if the
+    CSV's runs are not the sweep file's runs (checked by run id)."""
+    from pets.cli_sweep import load_sweep
     from pets.config import jsonable, run_id_of
-    from pets.sweepfile import load_path
 
     rows = read_csv(csv_path)
-    sweep = load_path(Path(sweep_file))
+    sweep = load_sweep(str(sweep_file))
     configs = {}
     for run in sweep.runs:
         cfg = run.config()
