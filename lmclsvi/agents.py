@@ -137,6 +137,12 @@ def optimistic_over_samples(g: Greedy, s: StepInputs):
     return acts[best, g.states], vals[best, g.states]
 
 
+# ``bandit-ts`` shares ``certified_on_sample``: its row's bootstraps=False makes its sample a
+# draw for the immediate reward's weights, theta_h, so it acts as Thompson sampling for H
+# separate contextual bandits (a control: on an instance where the future matters, its regret
+# grows linearly).
+
+
 def upper_confidence(g: Greedy, s: StepInputs):
     """``lsvi-ucb``: ascend phi^T w_hat + beta_UCB ||phi||_{Lambda^-1} (Jin et al. 2020)."""
     actions, values = g.ucb(_ridge_mean(s), jnp.linalg.inv(s.gram), s.starts, s.h)
@@ -173,13 +179,15 @@ class AgentKind(NamedTuple):
     samples_lmc: runs LMC chains on L_h^k every step (lines 5-9). many_chains: runs
     ``n_chains`` chains (else one). ascends: its greedy step is gradient ascent, so theory
     mode needs Prop. C.3's t* (a family with analytic PL constants). rule: its greedy/target
-    rule.
+    rule. bootstraps: its regression targets are r + V_{h+1}^k(x') (Eq. 17); False regresses
+    the immediate reward r alone at every step (a bandit learner that ignores the future).
     """
 
     samples_lmc: bool
     many_chains: bool
     ascends: bool
     rule: Callable
+    bootstraps: bool = True
 
 
 AGENT_KINDS: dict[str, AgentKind] = {
@@ -195,6 +203,8 @@ AGENT_KINDS: dict[str, AgentKind] = {
                                      rule=optimistic_over_samples),
     "eps-ts": AgentKind(samples_lmc=True, many_chains=True, ascends=True, rule=epsilon_thompson),
     "random": AgentKind(samples_lmc=False, many_chains=False, ascends=False, rule=uniform_random),
+    "bandit-ts": AgentKind(samples_lmc=True, many_chains=False, ascends=False,
+                           rule=certified_on_sample, bootstraps=False),
 }
 AGENTS = tuple(AGENT_KINDS)
 
@@ -246,9 +256,10 @@ def make_agent(env: LinearEnv, cfg: AgentConfig, consts: Constants, v_star: floa
         starts = initial_starts(k_init, state.previous_actions[h], search, consts, S, m)
         explore = jax.random.uniform(k_coin, (S,)) < consts.epsilon
         chains = state.chains[:, h]
-        targets = regression.targets(state.data, h, v_next)
+        v_regressed = v_next if kind.bootstraps else jnp.zeros_like(v_next)
+        targets = regression.targets(state.data, h, v_regressed)
         if kind.samples_lmc:
-            grad = regression.loss_grad(state.data, h, v_next)
+            grad = regression.loss_grad(state.data, h, v_regressed)
             chains, J, kappa, eta, capped, stable = run_chains(cfg.lmc_sampler, consts, k_lmc,
                                                                chains, gram, targets, grad)
         else:

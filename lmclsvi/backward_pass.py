@@ -126,9 +126,19 @@ def initial_starts(key, previous, search: ActionSearchConfig, consts: Constants,
 def run_chains(sampler: str, consts: Constants, key, w0, gram, targets, grad):
     """n chains of J_k LMC steps on L_h^k from the warm starts w0 (n, d), by the config's
     sampler; eta_k and J_k by the theory rules (``theory``) unless the config fixes them.
+    The "posterior" sampler is J = infinity: n fresh draws from the target law
+    (``lmc.posterior_draw``), recorded as J = 0 and eta = 0.
     Returns the samples, J, kappa, eta, whether J was capped, and whether eta is in the
     stable range eta < 1 / lambda_max (|A| < 1), outside which the chain diverges."""
     beta = consts.inverse_temperature
+    keys = jax.random.split(key, w0.shape[0])
+    if sampler == "posterior":
+        # J = infinity: a fresh draw from the target law, no warm start, no step size.
+        loss = lmc.quadratic_loss(gram, targets)
+        final = jax.vmap(lambda k: lmc.posterior_draw(k, loss, beta))(keys)
+        kappa = loss.eigenvalues[-1] / loss.eigenvalues[0]
+        return (final, jnp.asarray(0, dtype=jnp.int64), kappa, jnp.asarray(0.0),
+                jnp.asarray(False), jnp.asarray(True))
     if sampler == "exact-law":
         loss = lmc.quadratic_loss(gram, targets)       # one eigendecomposition, n draws
         eig = loss.eigenvalues
@@ -146,7 +156,6 @@ def run_chains(sampler: str, consts: Constants, key, w0, gram, targets, grad):
     rule = theory.lmc_steps(kappa, consts.lmc_steps_log, xp=jnp).astype(jnp.int64)
     J = jnp.where(fixed_J, consts.lmc_steps, jnp.minimum(rule, consts.lmc_steps_max))
     capped = ~fixed_J & (rule > consts.lmc_steps_max)
-    keys = jax.random.split(key, w0.shape[0])
     final, _ = jax.vmap(lambda k, w: sample(k, w, eta, J))(keys, w0)
     stable = eta * eig[-1] < 1.0
     return final.position, J, kappa, eta, capped, stable

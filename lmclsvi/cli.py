@@ -12,11 +12,13 @@ Bad input exits with status 2 and one line naming the field and its allowed rang
 from __future__ import annotations
 
 import dataclasses
+import json
 import sys
 from pathlib import Path
 
 import synthetic_mdps as sm
 from synthetic_mdps.core import resolve_params
+from synthetic_mdps.hardness import hardness
 from synthetic_mdps.summary import format_rows, summarize
 
 from lab import validation as v
@@ -96,9 +98,23 @@ def cmd_mdp_list(args, extra) -> int:
 def cmd_mdp_describe(args, extra) -> int:
     if args.name not in sm.FAMILIES:
         raise UsageError(f"unknown family {args.name!r}; choose one of: {', '.join(sm.FAMILIES)}")
+    v.in_range("", "epsilon", args.epsilon, 0, 1)
     mdp = sm.make(args.name, seed=args.seed, **_coerce(args.name, _family_overrides(extra)))
     sm.validate(mdp)
-    print(format_rows(summarize(mdp)))
+    rows = summarize(mdp)
+    try:
+        diagnostics = hardness(mdp, epsilon=args.epsilon)
+    except sm.InvalidMDPError as err:             # e.g. no quadrature for m > 3
+        diagnostics = None
+        rows.append(("hardness diagnostics", f"not computed: {err}"))
+    else:
+        rows.extend(diagnostics.rows())
+    print(format_rows(rows))
+    if args.json is not None:
+        record = {"family": mdp.family, "params": dict(mdp.params),
+                  "hardness": None if diagnostics is None else diagnostics.as_dict()}
+        Path(args.json).write_text(json.dumps(record, indent=1) + "\n")
+        print(f"wrote {args.json}")
     return 0
 
 
@@ -252,10 +268,17 @@ def register_mdp(sub) -> None:
     describe = mdp_sub.add_parser(
         "describe", help="plan one instance exactly and summarise it",
         description="Plan one instance exactly and print its sizes, V*_1, gap_bound and the "
-                    "measured and analytic PL / Lipschitz constants. Family parameters are "
+                    "measured and analytic PL / Lipschitz constants, and its exact hardness "
+                    "diagnostics (synthetic_mdps.hardness: the regret of always-centre, the "
+                    "best fixed and per-step actions, the myopic and uniform policies, the "
+                    "eps-greedy floor, the spread of a* over states). Family parameters are "
                     "given as --name value (see `lmclsvi mdp list`).")
     describe.add_argument("name", help=f"family: one of {', '.join(sm.FAMILIES)}")
     describe.add_argument("--seed", type=int, default=0, help="instance seed (default 0)")
+    describe.add_argument("--epsilon", type=float, default=0.1,
+                          help="epsilon of the eps-greedy floor diagnostic (default 0.1)")
+    describe.add_argument("--json", default=None, metavar="PATH",
+                          help="also write the hardness diagnostics to this JSON file")
     describe.set_defaults(run=cmd_mdp_describe)
     check = mdp_sub.add_parser(
         "check", help="property-test a family's claims with Hypothesis",

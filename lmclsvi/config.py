@@ -18,7 +18,7 @@ from .theory import BETA_RULES
 from lab.validation import ConfigError  # lmclsvi.ConfigError, the one class
 
 MODES = ("theory", "tuned")
-LMC_SAMPLERS = ("exact-law", "chain")
+LMC_SAMPLERS = ("exact-law", "chain", "posterior")
 # Fields that theory mode sets itself (the paper's constants).
 THEORY_FIXED = ("regularization", "lmc_step_size", "lmc_steps", "inverse_temperature",
                 "ascent_steps", "ascent_step_size")
@@ -46,7 +46,10 @@ class AgentConfig:
             "exact-law" (the default) draws w^{k,J} from the J-step chain's exact Gaussian law
             given the warm start (``lmc.exact_run``: one eigendecomposition of Lambda_h^k, a
             cost that does not depend on J); "chain" runs the J steps of Eq. 11
-            (``lmc.run``). Same law (tested, and ``lmclsvi check``), different draws. The
+            (``lmc.run``). Same law (tested, and ``lmclsvi check``), different draws;
+            "posterior" is J = infinity: a fresh draw from the target law N(w_hat, (2 beta
+            Lambda)^-1) every episode (``lmc.posterior_draw``; exact-posterior Thompson
+            sampling; no warm start, the step size and J play no part). The
             default is exact-law because under the paper's rule J_k grows with kappa_k, i.e.
             with k, so the chain makes every episode slower than the last, and theory
             mode's J_k (thousands) costs it what J = 1 does.

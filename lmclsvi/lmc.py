@@ -40,6 +40,7 @@ __all__ = [
     "QuadraticLoss",
     "quadratic_loss",
     "exact_run",
+    "posterior_draw",
     "quadratic_loss_grad",
     "gaussian_after_steps",
 ]
@@ -279,6 +280,27 @@ def exact_run(
         noise_norm=jnp.linalg.norm(noise),
     )
     return LMCState(position=mean + noise), info
+
+
+def posterior_draw(key: Array, loss: QuadraticLoss, inverse_temperature) -> Array:
+    """One draw from the law LMC targets, ``p(w) ∝ exp(-β L(w)) = N(ŵ, (2βΛ)⁻¹)``.
+
+    This is the J → ∞, η → 0 limit of the chain (Sec. 3.1): the Bayesian posterior of the
+    ridge regression when the targets' noise variance is s² = 1/(2β) (so ``N(ŵ, s² Λ⁻¹)``),
+    and what exact-posterior Thompson sampling draws fresh every episode. It differs from
+    the J → ∞ limit at a fixed η, whose covariance carries the Euler factor (I + A)⁻¹
+    (``gaussian_after_steps``), and it does not depend on a warm start.
+
+    ``w = ŵ + V diag((2β l)^(-1/2)) Vᵀ ε`` with ε ~ N(0, I) drawn from ``key`` in the original
+    coordinates (so the draw does not depend on the eigenvectors' signs), and ŵ = V diag(1/l)
+    Vᵀ b. Returns (d,).
+    """
+    check_positive_finite(inverse_temperature, "inverse_temperature")
+    V, lam = loss.eigenvectors, loss.eigenvalues
+    beta = jnp.asarray(inverse_temperature, dtype=jnp.float64)
+    mean = V @ ((V.T @ loss.b) / lam)
+    eps = jax.random.normal(key, loss.b.shape, dtype=loss.b.dtype)
+    return mean + V @ ((V.T @ eps) / jnp.sqrt(2.0 * beta * lam))
 
 
 def quadratic_loss_grad(Lambda, b) -> GradFn:

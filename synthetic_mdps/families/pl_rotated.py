@@ -225,17 +225,14 @@ def make(rng: np.random.Generator, params: dict) -> LinearMDP:
 
 
 def extras(mdp: LinearMDP, plan) -> list[tuple[str, str]]:
-    """Summary rows: the PL certificate of every Q*_h at every state, and how much the optimum
-    moves across states."""
+    """Summary rows: the PL certificate of every Q*_h at every state (the spread of the optimum
+    over states is a row of ``synthetic_mdps.hardness``)."""
     fm: RotatedArcFeatures = mdp.feature_map
     signs = np.stack([fm.sign_condition(w) for w in plan.Q_weights])
     mus = np.stack([fm.pl_constant(w) for w in plan.Q_weights])
     Ls = np.stack([fm.lipschitz_bound(w) for w in plan.Q_weights])
     verdict = ("PL certified for every Q*_h at every state" if signs.all() and mus.min() > 0
                else "PL FAILS for some (h, x)")
-    spread = np.ptp(plan.actions, axis=1).max(axis=-1)                        # (H,)
     return [("sign condition Theta + |delta| < pi", verdict),
             ("analytic mu, L over (h, x)", f"min mu = {mus.min():.4g}, max L = {Ls.max():.4g}, "
-                                           f"max L/mu = {(Ls / np.maximum(mus, 1e-300)).max():.3g}"),
-            ("spread of a*_h over states", f"min over h {spread.min():.3f}, "
-                                           f"max over h {spread.max():.3f}")]
+                                           f"max L/mu = {(Ls / np.maximum(mus, 1e-300)).max():.3g}")]
