@@ -15,7 +15,14 @@ worked example of that format.
   centre the agents start at, 8 instances x 4 seeds per setting, K = 64,000 (the T study,
   every agent), theory mode under each reading of beta at K = 8000, and the d and H exponents
   on budget-scaled hard instances. ``testbed-smoke``: its shape in under 2 minutes of CPU;
-  ``demo`` is a small T study on the same instances.
+  ``demo`` is a small T study on the same instances. As an RL instance this test bed is
+  a bandit in disguise (its diagnostics, ``synthetic_mdps.hardness``); it is kept as "a
+  bandit-like instance".
+* ``testbed-rl``: the T study on an RL instance, ``pl-rotated`` (the optimum depends on the
+  state, the myopic policy and every fixed action lose about 10% of V*_1): Algorithm 3, the
+  certified-argmax agent at J = 20 and 200, exact-posterior Thompson sampling (J = infinity),
+  the bandit-only control, eps-greedy, greedy and random; 8 instances x 4 seeds, K = 64,000,
+  exact-law sampler. ``testbed-rl-smoke``: its shape in minutes.
 
 The scaling presets are written in ``presets_scaling`` (its docstring explains their choices).
 """
@@ -35,10 +42,12 @@ mdp = [{ family = "pl-bump", n_states = 5, feature_dim = 4, horizon = 3 }]
 agents = [{ agent = "lmc-lsvi", lmc_steps = 10, ascent_steps = 10 }, { agent = "random" }]
 """
 
-# The test bed's instance: pl-curved at d = 4 (one arc), S = 10, H = 5, Bernoulli rewards (so
-# rewards stay in [0, 1], the theorem's setting) and every optimum about 0.7 from the box centre,
-# where the agents start: the always-centre policy loses 6.2-8.3% of V*_1 per episode on mdp seeds
-# 0-7 (0.198 per episode on average; tests/test_pl_curved.py checks >= 5% on each).
+# The bandit-like test bed's instance: pl-curved at d = 4 (one arc), S = 10, H = 5, Bernoulli
+# rewards (so rewards stay in [0, 1], the theorem's setting) and every optimum about 0.7 from the
+# box centre, where the agents start: the always-centre policy loses 6.2-9.4% of V*_1 per
+# episode on mdp seeds 0-7 (0.198 per episode on average; tests/test_pl_curved.py checks >= 5%
+# on each). As an RL instance it is a bandit in disguise (synthetic_mdps.hardness): a* is the
+# same in every state, the myopic policy is optimal, and the best fixed action loses under 1%.
 TESTBED_MDP = ('family = "pl-curved", feature_dim = 4, horizon = 5, optimum_offset = 0.7, '
                'reward_noise = "bernoulli"')
 # beta = 1 / (2 s^2) (synthetic_mdps.noise: LMC's law is then the Bayesian posterior) with s^2 the
@@ -264,9 +273,57 @@ mdp = [{{ {TESTBED_MDP} }}]
 agents = [{{ agent = "lmc-lsvi", mode = "theory", beta_rule = "sqrt", lmc_steps_max = 1000000000, label = "theory" }}]
 """ + _budget_studies((400,), (5, 9), (5, 10), instances="{ range = [0, 2] }")
 
+# The RL test bed's instance: pl-rotated at its defaults (d = 5, one arc, S = 11, H = 5), with
+# Bernoulli rewards. On mdp seeds 0-7 (synthetic_mdps.hardness; tests/test_pl_rotated.py checks
+# each against TESTBED_RL_REQUIRES) a*_h(x) spreads by 1.12-1.43 over states at every h, with
+# 35-65% of its coordinates positive per instance, and per episode always-centre loses
+# 10.7-15.7% of V*_1, the myopic policy 11.2-16.4%, the best fixed action found 9.7-14.6% and
+# the best per-step action found 8.0-12.6%. beta = 1 / (2 s^2) with s^2 = 0.24 the targets'
+# variance under the optimal policy (Bernoulli rewards plus the spread of V*_{h+1}(x'),
+# averaged over steps, mdp seeds 0-2): beta = 2.
+TESTBED_RL_MDP = 'family = "pl-rotated", reward_noise = "bernoulli"'
+# Fractions of V*_1 (and the spread) every instance of the RL test bed must reach: the losses
+# of the policies that ignore the state (best fixed, best per-step: the best found), the future
+# (myopic) or exploration (always-centre).
+TESTBED_RL_REQUIRES = {"always_centre": 0.10, "myopic": 0.10, "best_fixed": 0.09,
+                       "best_per_step": 0.075, "spread_min": 0.5}
+_RL_AGENTS = """
+  { agent = "lmc-lsvi", lmc_steps = 20, ascent_steps = 20, inverse_temperature = 2.0, label = "Alg. 3 (J = 20, beta = 2)" },
+  { agent = "lmc-lsvi-exact", lmc_steps = 20, inverse_temperature = 2.0, label = "certified argmax (J = 20)" },
+  { agent = "lmc-lsvi-exact", lmc_steps = 200, inverse_temperature = 2.0, label = "certified argmax (J = 200)" },
+  { agent = "lmc-lsvi-exact", lmc_sampler = "posterior", inverse_temperature = 2.0, label = "exact-posterior TS (J = inf)" },
+  { agent = "bandit-ts", lmc_sampler = "posterior", inverse_temperature = 2.0, label = "bandit-only TS" },
+  { agent = "eps-greedy", ascent_steps = 20, label = "eps-greedy (0.1)" },
+  { agent = "eps-greedy", ascent_steps = 20, epsilon = 0.0, label = "greedy (eps = 0)" },
+  { agent = "random" },
+"""
+
+
+def _testbed_rl(name: str, description: str, seeds: int, episodes: int, instances: int) -> str:
+    return f"""
+name = "{name}"
+description = "{description}"
+seeds = {seeds}
+episodes = {episodes}
+mdp_seed = {{ range = [0, {instances}] }}
+[[study]]
+name = "T"
+mdp = [{{ {TESTBED_RL_MDP} }}]
+agents = [{_RL_AGENTS}]
+"""
+
+
+TESTBED_RL = _testbed_rl(
+    "testbed-rl", "the regret study on an RL instance (pl-rotated: a state-dependent optimum, "
+    "a losing myopic policy, no fixed action near optimal), K = 64,000, every agent and the "
+    "bandit-only control", 4, 64000, 8)
+TESTBED_RL_SMOKE = _testbed_rl("testbed-rl-smoke", "the RL test bed's shape in minutes", 2,
+                               1000, 2)
+
 PRESETS = {"smoke": SMOKE, "demo": DEMO, "quick": QUICK, "paper": PAPER, "scaling": SCALING,
            "scaling-smoke": SCALING_SMOKE, "corner-trap": CORNER_TRAP, "testbed": TESTBED,
-           "testbed-smoke": TESTBED_SMOKE}
+           "testbed-smoke": TESTBED_SMOKE, "testbed-rl": TESTBED_RL,
+           "testbed-rl-smoke": TESTBED_RL_SMOKE}
 
 
 def preset(name: str) -> Sweep:

@@ -10,10 +10,11 @@ import synthetic_mdps as sm
 from synthetic_mdps import testing
 from synthetic_mdps.families.lower_bound import smallest_budget
 
-BUILTIN = ("pl-bump", "multimodal", "chain", "random", "pl-quadratic", "pl-curved", "lower-bound")
+BUILTIN = ("pl-bump", "multimodal", "chain", "random", "pl-quadratic", "pl-curved", "lower-bound",
+           "pl-rotated")
 MAX_ACTION_DIM = {"pl-bump": 4, "multimodal": 3, "chain": 4, "random": 2, "pl-quadratic": 4,
-                  "pl-curved": 4, "lower-bound": 4}
-PL_FAMILIES = ("pl-bump", "pl-quadratic", "pl-curved")
+                  "pl-curved": 4, "lower-bound": 4, "pl-rotated": 4}
+PL_FAMILIES = ("pl-bump", "pl-quadratic", "pl-curved", "pl-rotated")
 _EVEN_DIM = st.integers(1, 6).map(lambda k: 2 * k)
 DRAWN = {
     "pl-bump": dict(feature_dim=_EVEN_DIM),
@@ -27,6 +28,11 @@ DRAWN = {
     # the family's PL claim for every Q*_h.
     "pl-curved": dict(feature_dim=st.integers(13, 16), arc_half_width=st.floats(0.05, 1.5),
                       state_weight_max=st.floats(0.0, 0.9), optimum_offset=st.floats(0.0, 0.69)),
+    # needs 3m + 2 <= d for every m <= 4. PL for every Q*_h needs Theta (1 + o_max) +
+    # |omega*| < pi, and |omega*| stays under about 0.8 at the default rewards and
+    # transitions: Theta <= 1.2 and o_max <= 0.6 keep Theta (1 + o_max) <= 1.92.
+    "pl-rotated": dict(feature_dim=st.integers(14, 16), arc_half_width=st.floats(0.05, 1.2),
+                       state_rotation=st.floats(0.0, 0.6)),
 }
 
 # The parameters a family requires (no default), as the tests give them for its default member.

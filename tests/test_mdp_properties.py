@@ -98,7 +98,8 @@ def test_pl_checker_accepts_the_analytic_constants_of_the_pl_family(family):
     mdp = sm.make(family, seed=1)
     plan = sm.optimal_values(mdp)
     fm = mdp.feature_map
-    for h, x in [(0, 0), (4, 7), (9, mdp.n_states - 1)]:
+    H = mdp.horizon
+    for h, x in [(0, 0), (min(4, H - 1), 7), (H - 1, mdp.n_states - 1)]:
         w = plan.Q_weights[h]
         check = sm.check_constants(mdp, x, w, fm.pl_constant(w)[x], fm.lipschitz_bound(w)[x])
         assert check.holds, check.summary()
