@@ -446,3 +446,28 @@ def test_bad_shapes_raise():
         lmc.quadratic_loss_grad(np.eye(2), np.zeros(3))
     with pytest.raises(ValueError, match="grad"):
         lmc.step(jax.random.key(0), lmc.init(jnp.zeros(3)), lambda w: jnp.zeros(2), ETA, BETA)
+
+
+def test_posterior_draw_is_the_target_law_the_small_step_chain_tends_to():
+    """posterior_draw samples N(w_hat, (2 beta Lambda)^-1): the J -> infinity law of the chain
+    as eta -> 0 (Prop. C.1); at the theory step eta = 1/(4 lambda_max) the chain's limit has
+    the Euler factor (I + A)^-1 instead (negative control)."""
+    rng = np.random.default_rng(7)
+    X = rng.normal(size=(6, 3))
+    Lambda, b, beta = np.eye(3) + X.T @ X, rng.normal(size=3), 2.0
+    target_mean, target_cov = np.linalg.solve(Lambda, b), np.linalg.inv(2 * beta * Lambda)
+    lam_max = np.linalg.eigvalsh(Lambda).max()
+    mean, cov = lmc.gaussian_after_steps(np.zeros(3), np.zeros((3, 3)), Lambda, b,
+                                         1e-6 / lam_max, beta, 10 ** 9)
+    np.testing.assert_allclose(mean, target_mean, rtol=1e-4)
+    np.testing.assert_allclose(cov, target_cov, rtol=1e-4, atol=1e-9)
+    _, cov_theory = lmc.gaussian_after_steps(np.zeros(3), np.zeros((3, 3)), Lambda, b,
+                                             0.25 / lam_max, beta, 10 ** 9)
+    assert np.abs(cov_theory - target_cov).max() > 0.05 * np.abs(target_cov).max()
+
+    loss = lmc.quadratic_loss(jnp.asarray(Lambda), jnp.asarray(b))
+    keys = jax.random.split(jax.random.key(0), 40_000)
+    draws = np.asarray(jax.vmap(lambda k: lmc.posterior_draw(k, loss, beta))(keys))
+    np.testing.assert_allclose(draws.mean(axis=0), target_mean,
+                               atol=5 * np.sqrt(np.diag(target_cov).max() / len(draws)))
+    np.testing.assert_allclose(np.cov(draws.T), target_cov, atol=0.03 * np.abs(target_cov).max())
