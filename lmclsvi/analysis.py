@@ -19,9 +19,10 @@ file) is one ``Setting``: its instances' groups of seeds. The report gives each 
 final regret of the instance-mean curve with a hierarchical bootstrap CI (resample instances,
 then seeds within each resampled instance: the spread between instances counts, not only the
 one between seeds), next to the per-instance numbers; the d and H exponents of such settings
-resample every setting of the fit that way. Studies with a ``lmc-lsvi`` agent and
-``eps-greedy`` baselines also get their crossovers: the episode after which Algorithm 3's
-instance-mean regret stays below the baseline's, and the final comparison instance by instance.
+resample every setting of the fit that way. Studies with a ``lmc-lsvi`` or ``lmc-lsvi-exact``
+agent and ``eps-greedy`` or ``bandit-ts`` baselines also get their crossovers: the episode
+after which the learner's instance-mean regret stays below the baseline's, with a hierarchical
+bootstrap CI, and the final comparison instance by instance.
 
 Beside the upper bound, the minimax lower bound where the literature gives one: for linear
 (mixture) MDPs with per-step rewards in [0, 1], Omega(d H sqrt(T)), T = K H (Zhou, Gu &
@@ -173,33 +174,75 @@ def setting_report(st: Setting) -> dict:
             "per_instance": per_instance}
 
 
+LEARNERS = ("lmc-lsvi", "lmc-lsvi-exact")        # whose crossovers the report gives
+BASELINES = ("eps-greedy", "bandit-ts")          # ... against these
+CROSSING_POINTS = 256                            # log-spaced episodes of the crossing's CI
+
+
 def crossovers(settings: list[Setting]) -> list[dict]:
-    """Algorithm 3 (agent ``lmc-lsvi``, tuned) against each ``eps-greedy`` setting of the same
+    """Each learner of ``LEARNERS`` (tuned) against each ``BASELINES`` setting of the same
     study, instance set and K: the episode from which its instance-mean cumulative regret stays
-    below the baseline's (None if it never does), the same per instance, and the final
-    comparison instance by instance."""
+    below the baseline's (None if it never does), with a hierarchical-bootstrap 95% CI
+    (``crossing_interval``), the same per instance, and the final comparison instance by
+    instance."""
     out = []
     key = lambda st: (st.sweep, st.study, st.family, json.dumps(st.mdp_params, sort_keys=True),
                       st.n_episodes, tuple(st.mdp_seeds))
     for alg in settings:
-        if alg.agent_config["agent"] != "lmc-lsvi" or alg.agent_config["mode"] != "tuned":
+        if alg.agent_config["agent"] not in LEARNERS or alg.agent_config["mode"] != "tuned":
             continue
         for base in settings:
-            if base.agent_config["agent"] != "eps-greedy" or key(base) != key(alg):
+            if base.agent_config["agent"] not in BASELINES or key(base) != key(alg):
                 continue
             per = []
             for a, b in zip(alg.instances, base.instances):
                 per.append({"mdp_seed": a.mdp_params["seed"],
-                            "alg3_final": float(a.cumulative[:, -1].mean()),
+                            "learner_final": float(a.cumulative[:, -1].mean()),
                             "baseline_final": float(b.cumulative[:, -1].mean()),
                             "crossing_episode": _stays_below(a.cumulative.mean(0),
                                                              b.cumulative.mean(0))})
+            ci, never = crossing_interval(alg, base)
             out.append({"sweep": alg.sweep, "study": alg.study, "family": alg.family,
-                        "K": alg.n_episodes, "alg3": alg.label, "baseline": base.label,
+                        "K": alg.n_episodes, "learner": alg.label,
+                        "learner_agent": alg.agent_config["agent"], "baseline": base.label,
                         "crossing_episode": _stays_below(alg.mean_curve(), base.mean_curve()),
-                        "alg3_below_on": sum(p["alg3_final"] < p["baseline_final"] for p in per),
+                        "crossing_episode_ci": ci, "never_fraction": never,
+                        "learner_below_on": sum(p["learner_final"] < p["baseline_final"]
+                                                for p in per),
                         "instances": len(per), "per_instance": per})
     return out
+
+
+def crossing_interval(alg: Setting, base: Setting, n: int = N_BOOTSTRAP,
+                      seed: int = 0) -> tuple[tuple[float, float], float]:
+    """A 95% CI of the crossing episode of ``alg``'s instance-mean curve under ``base``'s, and
+    the fraction of replicates in which it never stays below.
+
+    Each replicate draws the instances with replacement (the same ones for both: they are
+    paired), then each agent's seeds within each drawn instance independently, and finds the
+    crossing on ``CROSSING_POINTS`` log-spaced episodes (so its resolution is about 3%). A
+    replicate that never crosses counts as K + 1, so a CI reaching K + 1 says the crossing
+    is not established."""
+    K = alg.n_episodes
+    edges = np.unique(np.round(np.geomspace(1, K, CROSSING_POINTS)).astype(int))
+    a, b = alg.at(edges), base.at(edges)                       # (instances, seeds, P)
+    rng = np.random.default_rng(seed)
+    n_inst = a.shape[0]
+    inst = rng.integers(0, n_inst, (n, n_inst))
+    seeds_a = rng.integers(0, a.shape[1], (n, n_inst, a.shape[1]))
+    seeds_b = rng.integers(0, b.shape[1], (n, n_inst, b.shape[1]))
+    curve_a = a[inst[..., None], seeds_a].mean(axis=(1, 2))    # (n, P)
+    curve_b = b[inst[..., None], seeds_b].mean(axis=(1, 2))
+    crossings = np.array([_grid_crossing(edges, ca, cb, K) for ca, cb in zip(curve_a, curve_b)])
+    ci = (float(np.quantile(crossings, 0.025)), float(np.quantile(crossings, 0.975)))
+    return ci, float(np.mean(crossings > K))
+
+
+def _grid_crossing(edges: np.ndarray, curve: np.ndarray, other: np.ndarray, K: int) -> int:
+    """The first grid episode from which ``curve < other`` at every later grid point (K + 1
+    if never)."""
+    at = _stays_below(curve, other)
+    return K + 1 if at is None else int(edges[at - 1])
 
 
 def _stays_below(curve: np.ndarray, other: np.ndarray) -> int | None:
@@ -371,11 +414,13 @@ def format_report(rep: dict) -> str:
                 f"{r['exponent_T_curve']:>6.3f} [{r['exponent_T_curve_ci'][0]:>5.2f}, "
                 f"{r['exponent_T_curve_ci'][1]:>5.2f}]  {per}")
     for c in rep.get("crossovers", []):
+        lo, hi = c["crossing_episode_ci"]
         at = (f"stays below from episode {c['crossing_episode']}" if c["crossing_episode"]
               else "never stays below")
-        lines.append(f"  crossover {c['study']}: {c['alg3']} vs {c['baseline']} (K={c['K']}): "
-                     f"mean curve {at}; below at K on {c['alg3_below_on']} of "
-                     f"{c['instances']} instances")
+        ci = f"[{lo:.0f}, {'never' if hi > c['K'] else f'{hi:.0f}'}]"
+        lines.append(f"  crossover {c['study']}: {c['learner']} vs {c['baseline']} (K={c['K']}): "
+                     f"mean curve {at} (95% CI {ci}); below at K on {c['learner_below_on']} "
+                     f"of {c['instances']} instances")
     if rep["scaling"]:
         lines += ["", "Scaling across the sweep (final cumulative regret at fixed K):"]
         for s in rep["scaling"]:

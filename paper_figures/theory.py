@@ -327,6 +327,8 @@ def testbed_regret(groups, out: Path, csv_path: Path | None = None) -> list[Path
     crossings = {}
     if alg3 is not None:
         for c in analysis.crossovers(settings):
+            if c["learner_agent"] != ALG3:
+                continue
             base = next(st for st in settings if st.label == c["baseline"])
             if c["crossing_episode"]:
                 k = c["crossing_episode"]

@@ -132,10 +132,30 @@ def test_settings_gather_instances_and_crossovers_follow_the_curves():
     greedy = next(st for st in settings if st.label == "T:greedy").mean_curve()
     below = alg3 < greedy
     assert below[cross["crossing_episode"] - 1:].all() and not below[cross["crossing_episode"] - 2]
-    assert cross["alg3_below_on"] == 3 and cross["instances"] == 3
+    assert cross["learner_below_on"] == 3 and cross["instances"] == 3
+    lo, hi = cross["crossing_episode_ci"]
+    assert lo <= cross["crossing_episode"] * 1.05 and hi >= cross["crossing_episode"] * 0.95
+    assert cross["never_fraction"] == 0.0
     for p, (c, g) in zip(cross["per_instance"], [(1.0, 0.2), (1.2, 0.25), (0.8, 0.15)]):
         root = (2 * c + np.sqrt(4 * c ** 2 - 4 * g * 1.4603545 * c)) / (2 * g)
         assert abs(p["crossing_episode"] - root ** 2) < 0.03 * root ** 2
     rep = analysis.setting_report(next(st for st in settings if st.label == "T:alg3"))
     assert rep["exponent_T_increments"] == pytest.approx(0.5, abs=0.01)
     assert rep["instances"] == 3 and len(rep["per_instance"]) == 3
+
+
+def test_crossing_interval_widens_to_never_when_instances_disagree():
+    """Negative control: on half the instances the learner ends above the baseline, so
+    resampling instances often finds no crossing and the CI reaches K + 1; with every instance
+    agreeing the CI is finite (the positive case above)."""
+    K = 2000
+    k = np.arange(1, K + 1)
+    groups = []
+    for mdp_seed, g in enumerate([0.05, 0.05, 0.02, 0.02, 0.05, 0.02]):
+        groups += [_group("T:alg3", mdp_seed, np.tile(1.0 / np.sqrt(k), (2, 1))),
+                   _group("T:greedy", mdp_seed, np.full((2, K), g), agent="eps-greedy",
+                          epsilon=0.0)]
+    (cross,) = analysis.crossovers(analysis.group_settings(groups))
+    assert cross["learner_below_on"] == 3
+    assert cross["crossing_episode_ci"][1] == K + 1
+    assert 0.0 < cross["never_fraction"] < 1.0
