@@ -43,6 +43,7 @@ from .exponents import (N_BOOTSTRAP, _fixed_params, _increments_exponent, bootst
                         bound_ratio, ci_halfwidth, curve_episodes, exponent_across,
                         exponent_in_T, exponent_in_T_curve, exponent_in_T_increments,
                         hierarchical_bootstrap, loglog_slope, rate_verdict, ratio_verdict)
+from .hardness_report import format_hardness, setting_hardness
 from .results import RunRecord
 
 THEOREM_EXPONENT = {"T": 0.5, "d": 1.5, "H": 2.0}
@@ -350,12 +351,28 @@ def report(runs: list[RunRecord]) -> dict:
     if batched:
         extra = {"settings": [setting_report(st) for st in sorted(
                      batched, key=lambda st: (st.sweep, st.label, st.family, str(st.mdp_params)))],
-                 "crossovers": crossovers(batched)}
+                 "crossovers": crossovers(batched), "hardness": _hardness_of(batched)}
     return {"runs": rows, "scaling": scaling, **extra,
             "theorem": {"T (along a run)": 0.5, "d (fixed K, H)": 1.5, "H (fixed K, d)": 2.0},
             "lower_bound": {"T (along a run)": 0.5, "d (fixed K, H)": 1.0, "H (fixed K, d)": 1.5,
                             "source": "Omega(d H sqrt(T)), T = K H: Zhou, Gu & Szepesvari 2021 "
                                       "(linear mixture MDPs); minimax, not per instance"}}
+
+
+def _hardness_of(settings: list[Setting]) -> list[dict]:
+    """The hardness diagnostics of each distinct instance set of the batched settings."""
+    cache: dict = {}
+    out, seen = [], set()
+    for st in settings:
+        key = (st.sweep, st.study, st.family, json.dumps(st.mdp_params, sort_keys=True),
+               tuple(st.mdp_seeds))
+        if key in seen:
+            continue
+        seen.add(key)
+        out.append({"sweep": st.sweep, "study": st.study, "family": st.family,
+                    "mdp_params": st.mdp_params, "mdp_seeds": st.mdp_seeds,
+                    **setting_hardness(st.family, st.mdp_params, st.mdp_seeds, cache)})
+    return out
 
 
 def _scaling_row(sweep, label, family, K, variable, slope, ci, points, ratios) -> dict:
@@ -421,6 +438,11 @@ def format_report(rep: dict) -> str:
         lines.append(f"  crossover {c['study']}: {c['learner']} vs {c['baseline']} (K={c['K']}): "
                      f"mean curve {at} (95% CI {ci}); below at K on {c['learner_below_on']} "
                      f"of {c['instances']} instances")
+    if rep.get("hardness"):
+        lines += ["", "Hardness of the instances (synthetic_mdps.hardness; per-episode regret "
+                      "of policies that do not learn, in % of V*_1, range over instances):"]
+        for h in rep["hardness"]:
+            lines.append(f"  {h['study']}:" + format_hardness(h["family"], h)[1:])
     if rep["scaling"]:
         lines += ["", "Scaling across the sweep (final cumulative regret at fixed K):"]
         for s in rep["scaling"]:
