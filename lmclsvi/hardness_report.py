@@ -56,3 +56,4 @@ def format_hardness(family: str, diag: dict) -> str:
 
 
 __all__ = ["instance_hardness", "setting_hardness", "format_hardness"]
+

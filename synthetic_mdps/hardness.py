@@ -182,10 +182,12 @@ def per_step_values(mdp: LinearMDP, step_actions: np.ndarray) -> np.ndarray:
 
 
 def _start_design(m: int, n: int, seed: int = 0) -> np.ndarray:
-    """n points spread over the box [-1, 1]^m: a grid for m = 1, scrambled Sobol otherwise."""
+    """About n points spread over the box [-1, 1]^m: a grid of n for m = 1, otherwise scrambled
+    Sobol points, n rounded up to a power of 2 (where their balance holds)."""
     if m == 1:
         return np.linspace(-1.0, 1.0, n)[:, None]
-    return 2.0 * qmc.Sobol(m, scramble=True, seed=seed).random(n) - 1.0
+    log2 = int(np.ceil(np.log2(n)))
+    return 2.0 * qmc.Sobol(m, scramble=True, seed=seed).random_base2(log2) - 1.0
 
 
 def _maximise(value, x0s: np.ndarray) -> tuple[np.ndarray, float]:
