@@ -140,3 +140,15 @@ def test_describe_prints_the_diagnostics_and_writes_them(tmp_path, capsys):
     assert main(["mdp", "describe", "pl-bump", "--action-dim", "4", "--horizon", "2"]) == 0
     assert "not computed: the uniform-policy diagnostic needs action_dim <= 3" in \
         capsys.readouterr().out
+
+
+def test_hardness_table_writes_one_row_per_instance_of_the_study(tmp_path):
+    import csv
+    from lmclsvi.hardness_table import main
+    out = tmp_path / "h.csv"
+    assert main(["testbed-rl-smoke", "--csv", str(out)]) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert [int(r["mdp_seed"]) for r in rows] == [0, 1]
+    direct = hardness(sm.make("pl-rotated", seed=1, reward_noise="bernoulli"))
+    assert float(rows[1]["myopic_fraction"]) == pytest.approx(direct.myopic.fraction, rel=1e-5)
+    assert float(rows[1]["spread_min"]) == pytest.approx(direct.spread.min(), rel=1e-5)
