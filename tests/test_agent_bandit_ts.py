@@ -78,3 +78,23 @@ def test_posterior_draws_do_not_depend_on_the_warm_start():
     law = [np.asarray(run_chains("exact-law", fixed, key, w0, gram, targets, None)[0])
            for w0 in starts]
     assert not np.allclose(law[0], law[1])
+
+
+def test_bandit_control_is_linear_on_the_rl_test_bed_and_learns_on_the_bandit_like_one():
+    """The control that tells whether an instance tests RL: ignoring V_{h+1}, its regret per
+    episode stays at the myopic policy's loss on pl-rotated (the future matters), and falls on
+    pl-curved (whose myopic policy is optimal)."""
+    import synthetic_mdps as sm
+    from synthetic_mdps.hardness import hardness
+    cfg = lmclsvi.AgentConfig(agent="bandit-ts", lmc_sampler="posterior",
+                              inverse_temperature=BETA)
+    K = 1000
+    rl = sm.make("pl-rotated", seed=0, reward_noise="bernoulli")
+    regret = lmclsvi.run(rl, cfg, K, seeds=(0, 1)).regret.mean(axis=0)
+    myopic = hardness(rl).myopic.regret
+    late = regret[-K // 4:].mean()
+    assert late >= 0.8 * myopic and late >= 0.8 * regret[K // 4: K // 2].mean()
+    bandit_like = sm.make("pl-curved", seed=0, feature_dim=4, horizon=5, optimum_offset=0.7,
+                          reward_noise="bernoulli")
+    regret = lmclsvi.run(bandit_like, cfg, K, seeds=(0, 1)).regret.mean(axis=0)
+    assert regret[-K // 4:].mean() < 0.5 * regret[:K // 4].mean()
