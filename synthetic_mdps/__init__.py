@@ -13,8 +13,11 @@ does not import it), then ``gymnasium.make("synthetic_mdps/pl-bump-v0", **family
 Families (``sm.FAMILIES``): ``pl-bump`` (PL with analytic mu and L), ``multimodal`` (several
 local maxima; PL fails), ``chain`` (hard exploration), ``random`` (random linear MDP),
 ``pl-quadratic`` (PL; argmax moves with w), ``pl-curved`` (PL; constant-norm arcs, the
-sqrt(T) regime of a fixed instance) and ``lower-bound`` (hypercube lower-bound instances scaled
-for a budget K: the worst-case d and H dependence; needs ``budget_episodes``).
+sqrt(T) regime of a fixed instance), ``lower-bound`` (hypercube lower-bound instances scaled
+for a budget K: the worst-case d and H dependence; needs ``budget_episodes``) and
+``pl-rotated`` (PL; the arcs turned per state: an RL test bed whose optimum depends on the state
+and whose myopic policy loses). ``synthetic_mdps.hardness`` gives an instance's exact hardness
+diagnostics (what the policies that do not learn lose).
 ``sm.family_doc(name)`` gives each family's construction and guarantees. Other packages add
 families (``sm.Family``: write phi, state the claims; entry-point group
 ``synthetic_mdps.families``); ``synthetic_mdps.testing`` property-tests any family's claims with
