@@ -289,17 +289,26 @@ def pl_vs_multimodal(groups, out: Path) -> list[Path]:
 _STYLE = {"lmc-lsvi": ("#1f4e9e", "-"), "greedy": ("#c0392b", "--"), "eps-greedy": ("#e67e22", "-."),
           "random": ("#7f7f7f", ":"), "lsvi-ucb": ("#2e8b57", (0, (5, 1, 1, 1))),
           "lmc-lsvi-optimistic": ("#8e44ad", (0, (3, 1, 1, 1, 1, 1))),
-          "lmc-lsvi-exact": ("#17becf", (0, (1, 1))), "eps-ts": ("#8c564b", (0, (4, 2)))}
+          "lmc-lsvi-exact": ("#17becf", (0, (1, 1))), "eps-ts": ("#8c564b", (0, (4, 2))),
+          "exact-posterior": ("#e377c2", (0, (2, 1))), "lmc-lsvi-exact long J": ("#9467bd", (0, (6, 2))),
+          "bandit-ts": ("#2ca02c", (0, (3, 3)))}
 _PANELS = (("Algorithm 3 against agents that do not explore on purpose",
-            ("lmc-lsvi", "greedy", "eps-greedy", "random")),
+            ("lmc-lsvi", "greedy", "eps-greedy", "bandit-ts", "random")),
            ("Algorithm 3 against the other explorers (greedy for scale)",
-            ("lmc-lsvi", "lmc-lsvi-exact", "lmc-lsvi-optimistic", "lsvi-ucb", "eps-ts", "greedy")))
+            ("lmc-lsvi", "lmc-lsvi-exact", "lmc-lsvi-optimistic", "lsvi-ucb", "eps-ts",
+             "lmc-lsvi-exact long J", "exact-posterior", "greedy")))
 
 
 def _kind(st) -> str:
-    agent = st.agent_config["agent"]
-    if agent == "eps-greedy" and st.agent_config["epsilon"] == 0:
+    """An agent's curve kind: the agent, with greedy (eps = 0), the certified-argmax agent's
+    exact-posterior draw (J = infinity) and its long chains (J >= 100) told apart."""
+    agent, cfg = st.agent_config["agent"], st.agent_config
+    if agent == "eps-greedy" and cfg["epsilon"] == 0:
         return "greedy"
+    if agent == "lmc-lsvi-exact" and cfg.get("lmc_sampler") == "posterior":
+        return "exact-posterior"
+    if agent == "lmc-lsvi-exact" and (cfg.get("lmc_steps") or 0) >= 100:
+        return "lmc-lsvi-exact long J"
     return agent
 
 
@@ -369,10 +378,12 @@ def testbed_regret(groups, out: Path, csv_path: Path | None = None) -> list[Path
     first = settings[0]
     fig.legend(list(handles.values()), list(handles), loc="outside right center", fontsize=8,
                frameon=False)
+    offset = first.mdp_params.get("optimum_offset")
     fig.suptitle(f"{first.family}, d={first.feature_dim}, H={first.horizon}, "
-                 f"{first.mdp_params.get('reward_noise', 'noiseless')} rewards, optimum offset "
-                 f"{first.mdp_params.get('optimum_offset', 0)}: {len(first.instances)} instances x "
-                 f"{first.instances[0].cumulative.shape[0]} seeds", fontsize=10)
+                 f"{first.mdp_params.get('reward_noise', 'noiseless')} rewards"
+                 + (f", optimum offset {offset}" if offset is not None else "")
+                 + f": {len(first.instances)} instances x "
+                 f"{first.instances[0].cumulative.shape[0]} seeds, K = {K:,}", fontsize=10)
     paths = _save(fig, out, "testbed_regret")
     if csv_path is not None:
         _write_curves(csv_path, settings, episodes, curves)
