@@ -22,7 +22,8 @@ worked example of that format.
   state, the myopic policy and every fixed action lose about 10% of V*_1): Algorithm 3, the
   certified-argmax agent at J = 20 and 200, exact-posterior Thompson sampling (J = infinity),
   the bandit-only control, eps-greedy, greedy and random; 8 instances x 4 seeds, K = 64,000,
-  exact-law sampler. ``testbed-rl-smoke``: its shape in minutes.
+  exact-law sampler. ``testbed-rl-smoke``: its shape in minutes. ``testbed-rl-theory``:
+  theory mode there under each reading of beta_K, K = 64,000.
 
 The scaling presets are written in ``presets_scaling`` (its docstring explains their choices).
 """
@@ -319,11 +320,25 @@ TESTBED_RL = _testbed_rl(
     "bandit-only control", 4, 64000, 8)
 TESTBED_RL_SMOKE = _testbed_rl("testbed-rl-smoke", "the RL test bed's shape in minutes", 2,
                                1000, 2)
+# Theory mode on the RL test bed, one task per reading of beta_K (exact-law sampler, J_k
+# uncapped): Prop. C.3's t* is 140-289 steps there (L / mu up to 92), and beta_K is 3e-4
+# ("sqrt"), 2e-2 ("literal") and 2e-6 ("proof") at K = 64,000.
+TESTBED_RL_THEORY = f"""
+name = "testbed-rl-theory"
+description = "theory mode on the RL test bed under each reading of beta_K, K = 64,000"
+seeds = 4
+episodes = 64000
+mdp_seed = {{ range = [0, 8] }}
+[[study]]
+name = "T-theory"
+mdp = [{{ {TESTBED_RL_MDP} }}]
+agents = [{{ agent = "lmc-lsvi", mode = "theory", beta_rule = ["sqrt", "literal", "proof"], lmc_steps_max = 1000000000, label = "theory" }}]
+"""
 
 PRESETS = {"smoke": SMOKE, "demo": DEMO, "quick": QUICK, "paper": PAPER, "scaling": SCALING,
            "scaling-smoke": SCALING_SMOKE, "corner-trap": CORNER_TRAP, "testbed": TESTBED,
            "testbed-smoke": TESTBED_SMOKE, "testbed-rl": TESTBED_RL,
-           "testbed-rl-smoke": TESTBED_RL_SMOKE}
+           "testbed-rl-smoke": TESTBED_RL_SMOKE, "testbed-rl-theory": TESTBED_RL_THEORY}
 
 
 def preset(name: str) -> Sweep:
