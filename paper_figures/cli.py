@@ -4,7 +4,7 @@ They live here, not in ``lmclsvi``, because they import ``paper_figures`` (which
 ``lmclsvi``): ``lmclsvi`` discovers them through the ``lmclsvi.commands`` entry points
 (``register_figures`` and ``register_demo``), so imports go one way.
 
-    lmclsvi figures theory [--store PATH] [--sweep NAME] [--out DIR]
+    lmclsvi figures theory [--store PATH] [--sweep NAME] [--out DIR] [--only N,...]
     lmclsvi figures deep --sweep NAME [--store PATH] [--out DIR]
     lmclsvi demo [--store PATH] [--out DIR]
 """
@@ -30,6 +30,9 @@ def register_figures(sub) -> None:
     theory.add_argument("--out", default="results/figures")
     theory.add_argument("--csv-dir", default=None,
                         help="where the CSV of figure 7's curves goes (default: --out)")
+    theory.add_argument("--only", default=None, metavar="N[,N...]",
+                        help="draw only these figures (numbers 1-7, comma-separated; "
+                             "default: every figure whose study is in the store)")
     theory.set_defaults(run=cmd_figures_theory)
     deep = fsub.add_parser(
         "deep", help="every figure of a deep-RL train-sweep (PNG and PDF) and its CSV",
@@ -88,8 +91,17 @@ def cmd_figures_theory(args, extra) -> int:
     output_dir("--out", args.out)
     if args.csv_dir is not None:
         output_dir("--csv-dir", args.csv_dir)
+    only = None
+    if args.only is not None:
+        from .theory import FIGURES
+        only = [n.strip() for n in args.only.split(",")]
+        unknown = [n for n in only if n not in FIGURES]
+        if unknown:
+            raise UsageError(f"--only must name figures among {', '.join(FIGURES)}, "
+                             f"got {unknown[0]!r}")
     Store(args.store, create=False).close()      # a missing or foreign store: one line, now
-    for number, paths in draw(args.store, args.out, args.sweep, csv_dir=args.csv_dir).items():
+    for number, paths in draw(args.store, args.out, args.sweep, only=only,
+                              csv_dir=args.csv_dir).items():
         print(f"figure {number}: " + (", ".join(map(str, paths)) if paths
                                       else "skipped (its study is not in the store)"))
     return 0

@@ -323,7 +323,8 @@ def _band(st, episodes):
     return values.mean(axis=(0, 1)), np.quantile(boot, 0.025, 0), np.quantile(boot, 0.975, 0)
 
 
-def testbed_regret(groups, out: Path, csv_path: Path | None = None) -> list[Path]:
+def testbed_regret(groups, out: Path, csv_path: Path | None = None,
+                   stem: str = "testbed_regret") -> list[Path]:
     settings = [st for st in analysis.group_settings(_study(groups, "T"))
                 if len(st.instances) > 1 and st.agent_config["mode"] == "tuned"]
     if not settings:
@@ -384,7 +385,7 @@ def testbed_regret(groups, out: Path, csv_path: Path | None = None) -> list[Path
                  + (f", optimum offset {offset}" if offset is not None else "")
                  + f": {len(first.instances)} instances x "
                  f"{first.instances[0].cumulative.shape[0]} seeds, K = {K:,}", fontsize=10)
-    paths = _save(fig, out, "testbed_regret")
+    paths = _save(fig, out, stem)
     if csv_path is not None:
         _write_curves(csv_path, settings, episodes, curves)
     return paths
@@ -413,6 +414,13 @@ FIGURES = {"1": regret_vs_T, "2": exponents, "3": tstar_ablation, "4": chains, "
            "6": regret_per_episode, "7": testbed_regret}
 
 
+def _testbed_stem(sweep: str | None) -> str:
+    """Figure 7's file name: ``testbed_regret`` for the bandit-like test bed (and the demo on
+    its instances), ``SWEEP_regret`` for any other sweep, so the figures of both test beds can
+    sit side by side in docs/figures."""
+    return "testbed_regret" if sweep in (None, "testbed", "demo") else f"{sweep}_regret"
+
+
 def draw(store_path, out, sweep=None, only=None, csv_dir=None) -> dict[str, list[Path]]:
     """Draw the theory figures from the store; returns figure number -> written paths.
     ``csv_dir``: where figure 7 writes its curves (default: next to the figures)."""
@@ -427,7 +435,8 @@ def draw(store_path, out, sweep=None, only=None, csv_dir=None) -> dict[str, list
             written[number] = fn(groups, runs, Path(out))
         elif fn is testbed_regret:
             name = f"{sweep or 'all'}_curves.csv"
-            written[number] = fn(groups, Path(out), Path(csv_dir or out) / name)
+            written[number] = fn(groups, Path(out), Path(csv_dir or out) / name,
+                                 stem=_testbed_stem(sweep))
         else:
             written[number] = fn(groups, Path(out))
     return written

@@ -42,7 +42,7 @@ def test_every_deep_figure_has_its_csv_and_sweep_file():
     from paper_figures.committed import stems
 
     theory = {"chains", "exponents", "pl_vs_multimodal", "regret_per_episode", "regret_vs_T",
-              "testbed_exponents", "testbed_regret", "tstar_ablation"}
+              "testbed_exponents", "testbed_regret", "testbed-rl_regret", "tstar_ablation"}
     figures = {p.stem for p in (ROOT / "docs/figures").glob("*.png")} - theory
     assert figures == set(stems()), sorted(figures ^ set(stems()))
 
