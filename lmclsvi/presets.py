@@ -73,6 +73,19 @@ agents = [
 """
 
 
+
+def _theory_study(mdp: str, episodes: int | None, beta_rules: str) -> str:
+    """A "T-theory" study: Algorithm 3 in theory mode on ``mdp`` (a TOML inline table's
+    body), exact-law sampler, J_k uncapped, under ``beta_rules`` (a TOML value)."""
+    length = "" if episodes is None else f"episodes = {episodes}\n"
+    return f"""
+[[study]]            # theory mode, exact-law sampler, J_k uncapped, under each reading of beta_K
+name = "T-theory"
+{length}mdp = [{{ {mdp} }}]
+agents = [{{ agent = "lmc-lsvi", mode = "theory", beta_rule = {beta_rules}, lmc_steps_max = 1000000000, label = "theory" }}]
+"""
+
+
 DEMO = f"""
 name = "demo"
 description = "Algorithm 3 against greedy, eps-greedy and random on the test bed's instances (pl-curved, Bernoulli rewards, optimum away from the start)"
@@ -219,13 +232,8 @@ mdp_seed = {{ range = [0, 8] }}
   { agent = "lsvi-ucb", ascent_steps = 20, label = "lsvi-ucb (c = 0.05)" },
   { agent = "lmc-lsvi-optimistic", n_chains = 4, lmc_steps = 20, ascent_steps = 20, inverse_temperature = 2.0, label = "optimistic, 4 chains (beta = 2)" },
   { agent = "lmc-lsvi-exact", lmc_steps = 20, inverse_temperature = 2.0, label = "certified argmax (beta = 2)" },""",
-                       "            # exponent in T and the crossover: Algorithm 3 first") + f"""
-[[study]]            # theory mode, exact-law sampler, J_k uncapped, under each reading of beta_K
-name = "T-theory"
-episodes = 8000
-mdp = [{{ {TESTBED_MDP} }}]
-agents = [{{ agent = "lmc-lsvi", mode = "theory", beta_rule = ["sqrt", "literal", "proof"], lmc_steps_max = 1000000000, label = "theory" }}]
-"""
+                       "            # exponent in T and the crossover: Algorithm 3 first") + \
+    _theory_study(TESTBED_MDP, 8000, '["sqrt", "literal", "proof"]')
 
 def _budget_studies(budgets, dims, horizons, instances="{ range = [0, 8] }"):
     """The d and H studies on ``lower-bound`` (its docstring): one study per budget K, with the
@@ -266,13 +274,7 @@ description = "the test bed's shape in under 2 minutes of CPU"
 seeds = 2
 episodes = 1000
 mdp_seed = {{ range = [0, 2] }}
-""" + _testbed_t_study() + f"""
-[[study]]
-name = "T-theory"
-episodes = 300
-mdp = [{{ {TESTBED_MDP} }}]
-agents = [{{ agent = "lmc-lsvi", mode = "theory", beta_rule = "sqrt", lmc_steps_max = 1000000000, label = "theory" }}]
-""" + _budget_studies((400,), (5, 9), (5, 10), instances="{ range = [0, 2] }")
+""" + _testbed_t_study() + _theory_study(TESTBED_MDP, 300, '"sqrt"') + _budget_studies((400,), (5, 9), (5, 10), instances="{ range = [0, 2] }")
 
 # The RL test bed's instance: pl-rotated at its defaults (d = 5, one arc, S = 11, H = 5), with
 # Bernoulli rewards. On mdp seeds 0-7 (synthetic_mdps.hardness; tests/test_pl_rotated.py checks
@@ -329,11 +331,7 @@ description = "theory mode on the RL test bed under each reading of beta_K, K = 
 seeds = 4
 episodes = 64000
 mdp_seed = {{ range = [0, 8] }}
-[[study]]
-name = "T-theory"
-mdp = [{{ {TESTBED_RL_MDP} }}]
-agents = [{{ agent = "lmc-lsvi", mode = "theory", beta_rule = ["sqrt", "literal", "proof"], lmc_steps_max = 1000000000, label = "theory" }}]
-"""
+""" + _theory_study(TESTBED_RL_MDP, None, '["sqrt", "literal", "proof"]')
 
 PRESETS = {"smoke": SMOKE, "demo": DEMO, "quick": QUICK, "paper": PAPER, "scaling": SCALING,
            "scaling-smoke": SCALING_SMOKE, "corner-trap": CORNER_TRAP, "testbed": TESTBED,
