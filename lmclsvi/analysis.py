@@ -41,7 +41,8 @@ import numpy as np
 from .exponents import (N_BOOTSTRAP, _fixed_params, _increments_exponent, bootstrap_ci,
                         bound_ratio, ci_halfwidth, curve_episodes, exponent_across,
                         exponent_in_T, exponent_in_T_curve, exponent_in_T_increments,
-                        hierarchical_bootstrap, loglog_slope, rate_verdict, ratio_verdict)
+                        hierarchical_bootstrap, hierarchical_replicates,
+                        loglog_slope, rate_verdict, ratio_verdict)
 from .results import RunRecord
 
 THEOREM_EXPONENT = {"T": 0.5, "d": 1.5, "H": 2.0}
@@ -213,26 +214,21 @@ def _stays_below(curve: np.ndarray, other: np.ndarray) -> int | None:
 
 def exponent_across_settings(settings: list[Setting], variable: str):
     """Slope of log final regret (instance-mean) vs log ``variable`` across settings; the CI
-    resamples, in every replicate, each setting's instances and then their seeds."""
+    is a percentile one over ``N_BOOTSTRAP`` replicates, each of which resamples every
+    setting's instances and then their seeds (``exponents.hierarchical_replicates``, the
+    settings independently, from one generator in setting order)."""
     key = {"d": "feature_dim", "H": "horizon"}[variable]
     xs = np.array([st.mdp_params[key] for st in settings], dtype=float)
-    finals = [st.at([st.n_episodes])[..., 0] for st in settings]        # (instances, seeds)
-    slope = loglog_slope(xs, np.array([f.mean() for f in finals]))
+    finals = [st.at([st.n_episodes]) for st in settings]               # (instances, seeds, 1)
+    means = [float(f.mean()) for f in finals]
+    slope = loglog_slope(xs, np.array(means))
     rng = np.random.default_rng(0)
-    boot = []
-    for _ in range(N_BOOTSTRAP):
-        ys = []
-        for f in finals:
-            inst = rng.integers(0, f.shape[0], f.shape[0])
-            seeds = rng.integers(0, f.shape[1], f.shape)
-            ys.append(f[inst[:, None], seeds].mean())
-        boot.append(loglog_slope(xs, np.array(ys)))
-    boot = np.array(boot)
+    ys = np.stack([hierarchical_replicates(f, N_BOOTSTRAP, rng)[:, 0] for f in finals], 1)
+    boot = np.array([loglog_slope(xs, y) for y in ys])
     boot = boot[np.isfinite(boot)]
     ci = ((float(np.quantile(boot, 0.025)), float(np.quantile(boot, 0.975))) if len(boot)
           else (np.nan, np.nan))
-    return slope, ci, sorted(zip(xs.tolist(), [float(f.mean()) for f in finals]))
-
+    return slope, ci, sorted(zip(xs.tolist(), means))
 
 
 def report(runs: list[RunRecord]) -> dict:

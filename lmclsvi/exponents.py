@@ -46,15 +46,27 @@ def hierarchical_bootstrap(values: np.ndarray, statistic, n: int = N_BOOTSTRAP,
     value = float(statistic(values.mean(axis=(0, 1))))
     if n_inst * n_seeds < 2 or not np.isfinite(value):
         return value, (value, value)
-    rng = np.random.default_rng(seed)
-    inst = rng.integers(0, n_inst, (n, n_inst))
-    seeds = rng.integers(0, n_seeds, (n, n_inst, n_seeds))
-    curves = values[inst[..., None], seeds].mean(axis=(1, 2))              # (n, P)
+    curves = hierarchical_replicates(values, n, np.random.default_rng(seed))  # (n, P)
     boot = np.array([statistic(c) for c in curves])
     boot = boot[np.isfinite(boot)]
     if not len(boot):
         return value, (float("nan"), float("nan"))
     return value, (float(np.quantile(boot, 0.025)), float(np.quantile(boot, 0.975)))
+
+
+def hierarchical_replicates(values: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` two-level bootstrap replicates of the instance-mean of seed-means: (n, P).
+
+    values: (instances, seeds, P). A replicate draws the instances with replacement, then,
+    within each drawn instance, its seeds with replacement; the draws come from ``rng`` in
+    that order. The replicates' variance is var_between / I + mean(var_within) / (I S), with
+    the plug-in (divide by n) variances between the I instance means and within each
+    instance's S seeds: the spread between instances and the one between seeds.
+    """
+    n_inst, n_seeds = values.shape[:2]
+    inst = rng.integers(0, n_inst, (n, n_inst))
+    seeds = rng.integers(0, n_seeds, (n, n_inst, n_seeds))
+    return values[inst[..., None], seeds].mean(axis=(1, 2))
 
 
 def _increments_exponent(edges: np.ndarray, curve: np.ndarray) -> float:

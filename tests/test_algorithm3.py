@@ -458,3 +458,21 @@ def test_pl_bump_products_are_the_einsum_bit_for_bit(m):
     # The other contraction order rounds differently somewhere among the 320 (seed, state)s.
     other = q_and_grad(lambda x, ax: by_einsum(x, ax, "rows" if m == 1 else "outer"))(w, a)
     assert not all(np.array_equal(g, o) for g, o in zip(ours, other))
+
+
+@pytest.mark.parametrize("agent", ["lmc-lsvi", "eps-greedy", "lsvi-ucb"])
+def test_each_episodes_regret_is_the_exact_regret_of_that_episodes_own_policy(agent):
+    """regret_k = V*_1(x_1) - V^{pi_k}_1(x_1) with pi_k the policy committed to in episode k
+    (the recorded one), evaluated here by ``synthetic_mdps.policy_values`` (numpy, not the JAX
+    twin the agent uses). The policies change from episode to episode, so the regret of the
+    previous episode's policy, or of the next one's, is not it (the negative controls)."""
+    mdp = tiny_mdp(seed=1)
+    res = lmclsvi.run(mdp, quick(agent, epsilon=0.3), 12, seeds=[0, 2], record_policies=True,
+                      progress=False)
+    v_star = sm.optimal_values(mdp).V[0, mdp.initial_state]
+    exact = np.array([[v_star - sm.policy_values(mdp, p)[0, mdp.initial_state] for p in seed]
+                      for seed in res.policies])                            # (seeds, K)
+    np.testing.assert_allclose(res.regret, exact, rtol=0, atol=1e-10)
+    assert np.min(np.abs(np.diff(exact, axis=1)).max(axis=1)) > 1e-4       # the controls bite
+    assert not np.allclose(res.regret[:, 1:], exact[:, :-1], rtol=0, atol=1e-6)
+    assert not np.allclose(res.regret[:, :-1], exact[:, 1:], rtol=0, atol=1e-6)

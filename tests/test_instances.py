@@ -139,3 +139,75 @@ def test_settings_gather_instances_and_crossovers_follow_the_curves():
     rep = analysis.setting_report(next(st for st in settings if st.label == "T:alg3"))
     assert rep["exponent_T_increments"] == pytest.approx(0.5, abs=0.01)
     assert rep["instances"] == 3 and len(rep["per_instance"]) == 3
+
+
+def _layout(d, n_inst, n_seeds, between, within, rng):
+    """Groups of one setting at feature_dim ``d``: instance i's seeds' final regret is
+    100 d + between z_i + within e_is (z, e standard normal), K = 1."""
+    effects = 100.0 * d + between * rng.standard_normal(n_inst)
+    groups = []
+    for i, m in enumerate(effects):
+        finals = m + within * rng.standard_normal((n_seeds, 1))
+        config = {"agent": "lmc-lsvi", "mode": "tuned", "epsilon": 0.1}
+        groups.append(analysis.Group("s", "D:alg3", "pl-curved", {"feature_dim": d, "seed": i},
+                                     config, 5, d, finals))
+    return groups
+
+
+def _two_level_variance(values):
+    """The variance of a two-level bootstrap replicate of the instance-mean of seed-means,
+    by the law of total variance: var_between / I + mean_i var_within_i / (I S) (plug-in)."""
+    n_inst, n_seeds = values.shape
+    between = values.mean(1).var()
+    within = values.var(1).mean()
+    return between / n_inst + within / (n_inst * n_seeds)
+
+
+@pytest.mark.parametrize("between,within", [(12.0, 0.1), (0.1, 25.0), (8.0, 20.0)],
+                         ids=["instances-apart", "seeds-apart", "both"])
+def test_across_settings_ci_has_the_width_of_the_two_level_variance(between, within):
+    """The d exponent of two settings (d = 5 with 30 instances of 6 seeds, d = 10 with 20 of 4)
+    is (log y_10 - log y_5) / log 2; its 95% CI is about 2 x 1.96 sd wide with, by the delta
+    method, sd^2 = sum_j V_j / y_j^2 / log(2)^2 and V_j the two-level variance. Instances far
+    apart and seeds close: dropping the instance draw narrows it far below that; seeds far
+    apart: so does dropping the seed draw. The same holds for ``hierarchical_bootstrap``, the
+    one resampler both use."""
+    rng = np.random.default_rng(3)
+    groups = _layout(5, 30, 6, between, within, rng) + _layout(10, 20, 4, between, within, rng)
+    settings = sorted(analysis.group_settings(groups), key=lambda st: st.feature_dim)
+    assert [len(st.instances) for st in settings] == [30, 20]
+    finals = [st.at([1])[..., 0] for st in settings]                        # (I, S) each
+    slope, (lo, hi), points = analysis.exponent_across_settings(settings, "d")
+    y = [f.mean() for f in finals]
+    assert slope == pytest.approx(np.log(y[1] / y[0]) / np.log(2.0), rel=1e-12)
+    assert points == [(5.0, pytest.approx(y[0])), (10.0, pytest.approx(y[1]))]
+    sd = np.sqrt(sum(_two_level_variance(f) / m ** 2 for f, m in zip(finals, y))) / np.log(2.0)
+    assert hi - lo == pytest.approx(2 * 1.96 * sd, rel=0.1)
+    assert lo < slope < hi
+    for f in finals:
+        _, (lo1, hi1) = exponents.hierarchical_bootstrap(f[..., None], lambda c: c[0])
+        assert hi1 - lo1 == pytest.approx(2 * 1.96 * np.sqrt(_two_level_variance(f)), rel=0.1)
+
+
+def test_crossing_of_curves_that_cross_twice_is_the_later_crossing():
+    """Algorithm 3 pays 1, 1, then 0.5 on episodes 3-5, 1.5 on 6-10 and 0.7 from 11 on; the
+    baseline 1 every episode. The cumulative gap (baseline - Alg. 3) is 0, 0, 0.5, 1, 1.5, 1,
+    0.5, 0, -0.5, -1, -0.7, -0.4, -0.1, 0.2, ...: below on 3-7, not on 8-13, below from 14
+    on. The crossing is 14, the later one (the first episode below would be 3). Curves that
+    end above never stay below (None); one below from the start crosses at 1."""
+    K = 40
+    greedy = np.full((2, K), 1.0)
+    alg = np.ones((2, K))
+    alg[:, 2:5], alg[:, 5:10], alg[:, 10:] = 0.5, 1.5, 0.7
+    groups = [_group("T:alg3", 0, alg), _group("T:greedy", 0, greedy, agent="eps-greedy")]
+    (cross,) = analysis.crossovers(analysis.group_settings(groups))
+    below = np.cumsum(alg[0]) < np.cumsum(greedy[0]) - 1e-12
+    assert below[2:7].all() and not below[7:13].any() and below[13:].all()   # the premise
+    assert cross["crossing_episode"] == 14
+    assert cross["per_instance"][0]["crossing_episode"] == 14
+    ends_above = alg.copy()
+    ends_above[:, -5:] = 5.0
+    groups = [_group("T:alg3", 0, ends_above), _group("T:greedy", 0, greedy, agent="eps-greedy")]
+    assert analysis.crossovers(analysis.group_settings(groups))[0]["crossing_episode"] is None
+    groups = [_group("T:alg3", 0, 0.5 * greedy), _group("T:greedy", 0, greedy, agent="eps-greedy")]
+    assert analysis.crossovers(analysis.group_settings(groups))[0]["crossing_episode"] == 1

@@ -98,3 +98,37 @@ def test_posterior_inverse_temperature():
     assert noise.posterior_inverse_temperature(0.25) == 2.0
     with pytest.raises(ValueError):
         noise.posterior_inverse_temperature(0.0)
+
+
+@pytest.mark.parametrize("spec", ["bernoulli", "gaussian:0.3"])
+def test_observed_rewards_are_the_draw_of_the_folded_key_exactly(spec):
+    """An episode's observed rewards are the draw of its law from ``fold_in(key, 0x6E6F6973)``
+    ("nois") given the means phi^T theta_h of the visited pairs (bit for bit up to the last
+    bits of the means, which the test recomputes):
+    not from the episode key itself, nor from another fold, nor from a per-step key of the
+    transitions (each of which agrees with the means' law, so only the exact stream tells)."""
+    env = LinearEnv(_mdp(spec))
+    actions = jnp.linspace(-0.8, 0.8, 3 * 4).reshape(3, 4, 1)
+    keys = jax.random.split(jax.random.key(11), 64)
+
+    def episode(key):
+        _, phis, observed = env.rollout(key, actions)
+        return phis, observed
+
+    phis, observed = jax.vmap(episode)(keys)
+    means = jnp.einsum("khd,hd->kh", phis, env.theta)
+
+    def law(k, mean):
+        if spec == "bernoulli":
+            return jax.random.bernoulli(k, jnp.clip(mean, 0.0, 1.0)).astype(mean.dtype)
+        return mean + 0.3 * jax.random.normal(k, mean.shape)
+
+    assert noise.NOISE_STREAM == 0x6E6F6973
+    folded = jax.vmap(lambda k, m: law(jax.random.fold_in(k, 0x6E6F6973), m))(keys, means)
+    np.testing.assert_allclose(np.asarray(observed), np.asarray(folded), rtol=0, atol=1e-12)
+    wrong = {"the episode key": jax.vmap(law)(keys, means),
+             "another fold": jax.vmap(lambda k, m: law(jax.random.fold_in(k, 1), m))(keys, means),
+             "the first step's key": jax.vmap(
+                 lambda k, m: law(jax.random.split(k, 3)[0], m))(keys, means)}
+    for name, draw in wrong.items():
+        assert np.abs(np.asarray(observed) - np.asarray(draw)).max() > 1e-3, name
