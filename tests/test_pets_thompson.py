@@ -111,3 +111,44 @@ def test_log_prob_select_returns_the_candidate_the_policy_finds_most_likely():
     assert out["log-prob"][0] >= out["chain"][0] - 1e-3
     assert out["chain"][1] >= out["log-prob"][1]
     assert out["chain"] != out["log-prob"]
+
+
+def _actor(n_chains=5, **ts):
+    from pets.langevin import LangevinConfig, LangevinCritics
+    from pets.sac import SAC, SACConfig
+    from pets.thompson import ThompsonActor
+
+    sac = SAC(SACConfig(hidden=(8,)), 3, 2)
+    critics = LangevinCritics(LangevinConfig(n_chains=n_chains), sac)
+    actor = ThompsonActor(ThompsonConfig(n_init=2, n_grad_steps=10, grad_lr=0.1, **ts), sac,
+                          critics)
+    return actor, sac.init(jax.random.key(0)), critics.init(jax.random.key(1))
+
+
+def test_the_chain_is_uniform_over_the_chains_and_its_parameters_are_searched():
+    """Over 2000 action keys the chosen chain is uniform on {0, ..., n-1} (chi-square, 4 df,
+    p > 0.001, every chain chosen), and the action is the search of that chain: with every
+    chain replaced by the chosen one's parameters the same key gives the same action, with
+    every chain replaced by another one's it does not (up to the last bits that the vmap over
+    keys changes)."""
+    from scipy import stats
+
+    n = 5
+    actor, sac_state, ens = _actor(n)
+    obs = jnp.array([0.1, -0.3, 0.5])
+    keys = jax.random.split(jax.random.key(2), 2000)
+    actions, info = jax.jit(jax.vmap(lambda k: actor._act(k, sac_state, ens, obs)))(keys)
+    counts = np.bincount(np.asarray(info.chain), minlength=n)
+    assert len(counts) == n and counts.min() > 0
+    assert stats.chisquare(counts).pvalue > 1e-3, counts
+
+    def only(i):  # the ensemble whose n chains all hold chain i's parameters
+        return ens._replace(params=jax.tree.map(lambda x: jnp.broadcast_to(x[i], x.shape),
+                                                ens.params))
+
+    for j in range(4):
+        i = int(info.chain[j])
+        same, _ = actor.act(keys[j], sac_state, only(i), obs)
+        other, _ = actor.act(keys[j], sac_state, only((i + 1) % n), obs)
+        np.testing.assert_allclose(np.asarray(same), np.asarray(actions[j]), rtol=0, atol=1e-5)
+        assert np.abs(np.asarray(other) - np.asarray(actions[j])).max() > 1e-3
