@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from pets import results
+from pets.agents import agent_row
 
 from .common import save
 from .deep_stats import bootstrap_ci, final, format_final, interval, iqm, sample_std
@@ -32,13 +33,15 @@ __all__ = ["iqm", "bootstrap_ci", "label_of", "load_runs", "write_csv", "group_c
 
 
 def label_of(agent: str, config: dict) -> str:
-    """The curve a run belongs to: SAC, MBPO, POMP, or PETS-SAC / PETS-MBPO / GB- or
-    GF-PETS-POMP with its search, n and burn-in."""
-    if agent in ("sac", "mbpo", "pomp"):
-        return agent.upper()
+    """The curve a run belongs to: its row's ``label`` (``pets.agents.DEEP_AGENTS``: SAC,
+    MBPO, POMP, ...), for an agent with chains by its paper name for the action search
+    (GB- / GF-PETS-POMP) and with its search, n and burn-in. An agent that is not a row of the
+    table is refused in one line (a ConfigError)."""
+    row = agent_row(agent)
+    if not row.chains:
+        return row.label
     lang, ts = config["langevin"], config["thompson"]
-    base = {"pets-mbpo": "PETS-MBPO", "pets-pomp": "GB-PETS-POMP" if ts["action_search"] == "adam"
-            else "GF-PETS-POMP"}.get(agent, "PETS-SAC")  # the paper's names of the searches
+    base = (row.search_labels or {}).get(ts["action_search"], row.label)
     label = f"{base} ({ts['action_search']}, n={lang['n_chains']}"
     k = lang.get("chains_per_step")
     if k is not None and k != lang["n_chains"]:

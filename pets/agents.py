@@ -2,9 +2,10 @@
 
 ``DEEP_AGENTS[name]`` is a ``DeepAgent``; the environment loop (``pets.train``,
 ``pets.loop``), the run identity (``pets.config.run_id_of``), the paper presets
-(``pets.presets``) and Figure 4's rollouts (``pets.diversity``) read its fields and never
-branch on an agent's name. A new agent is one row here plus its module (its base learner,
-or an acting rule below).
+(``pets.config.paper_preset``), Figure 4's rollouts (``pets.diversity``) and the figures'
+curve names (``paper_figures.pets_learning_curves.label_of``) read its fields and never
+compare an agent's or a learner's name. A new agent is one row here plus its module: its
+base learner (a ``pets.learner.Learner`` and its factory) or an acting rule below.
 
 Acting rules (after the random warm-up) take the step's JAX key and an ``ActInputs`` and
 return ``(action (m,), whether it was an ε action)``. The ε coin is ``coin.random() < ε``,
@@ -18,7 +19,11 @@ from typing import Callable, NamedTuple, Optional
 import jax
 import numpy as np
 
-__all__ = ["ActInputs", "DeepAgent", "DEEP_AGENTS", "AGENTS", "policy_sample",
+from lab.validation import ConfigError
+from . import pomp, presets, sac
+from .learner import LearnerFactory
+
+__all__ = ["ActInputs", "DeepAgent", "DEEP_AGENTS", "AGENTS", "agent_row", "policy_sample",
            "thompson_or_policy", "plan", "thompson_or_plan", "uniform_or_policy",
            "EPSILON_FIELDS"]
 
@@ -27,11 +32,11 @@ class ActInputs(NamedTuple):
     """What an acting rule sees at one step.
 
     Attributes:
-      base: the base learner (``pets.sac.SAC`` or ``pets.pomp.POMPAgent``).
+      base: the base learner (a ``pets.learner.Learner``).
       actor: the ``pets.thompson.ThompsonActor``, or None without the PETS layer.
-      sac_state: the base learner's TrainState.
+      learner_state: the base learner's state.
       ens_state: the Langevin ensemble's state, or None.
-      dynamics: the model's DynamicsState (planning agents), or None.
+      dynamics: the model's DynamicsState (agents with a model round), or None.
       obs: the observation (obs_dim,).
       coin: the generator of the ε coin (and of the ε-uniform action).
       epsilon: ε at this step (``pets.thompson.epsilon_at``).
@@ -40,7 +45,7 @@ class ActInputs(NamedTuple):
 
     base: object
     actor: object
-    sac_state: object
+    learner_state: object
     ens_state: object
     dynamics: object
     obs: np.ndarray
@@ -51,30 +56,30 @@ class ActInputs(NamedTuple):
 
 def policy_sample(key, s: ActInputs):
     """SAC / MBPO: a sample of the policy (no coin)."""
-    return s.base.sample_action(s.sac_state.actor_params, s.obs, key), False
+    return s.base.sample_action(s.learner_state.actor_params, s.obs, key), False
 
 
 def thompson_or_policy(key, s: ActInputs):
     """PETS-SAC / PETS-MBPO: with probability ε the Thompson action (one chain maximised
     from policy samples), otherwise a policy sample; both from the same key."""
     if s.coin.random() < s.epsilon:
-        return s.actor.act(key, s.sac_state, s.ens_state, s.obs)[0], True
+        return s.actor.act(key, s.learner_state, s.ens_state, s.obs)[0], True
     return policy_sample(key, s)
 
 
 def plan(key, s: ActInputs):
     """POMP: D3P's action (no coin); the key is split as ``thompson_or_plan`` splits it."""
     k_plan, _ = jax.random.split(key)
-    return s.base.plan(k_plan, s.sac_state, s.dynamics, s.obs, False)[0], False
+    return s.base.plan(k_plan, s.learner_state, s.dynamics, s.obs, False)[0], False
 
 
 def thompson_or_plan(key, s: ActInputs):
     """PETS-POMP: D3P's action, and with probability ε the Thompson action instead, with
     D3P's action as one more start of its search."""
     k_plan, k_ts = jax.random.split(key)
-    action, _ = s.base.plan(k_plan, s.sac_state, s.dynamics, s.obs, False)
+    action, _ = s.base.plan(k_plan, s.learner_state, s.dynamics, s.obs, False)
     if s.coin.random() < s.epsilon:
-        return s.actor.act(k_ts, s.sac_state, s.ens_state, s.obs, action)[0], True
+        return s.actor.act(k_ts, s.learner_state, s.ens_state, s.obs, action)[0], True
     return action, False
 
 
@@ -97,9 +102,10 @@ class DeepAgent(NamedTuple):
     Attributes:
       act: its acting rule after the warm-up (``policy_sample``, ``thompson_or_policy``,
         ``plan``, ``thompson_or_plan``, ``uniform_or_policy``).
-      learner: its base learner and update: "sac" (``pets.sac.SAC``: the soft actor-critic
-        update on minibatches) or "pomp" (``pets.pomp.POMPAgent``: the policy loss through
-        the model, D3P-planned evaluations).
+      learner: its base learner's factory (``pets.learner.LearnerFactory``):
+        ``pets.sac.make`` (the soft actor-critic update on minibatches) or
+        ``pets.pomp.make`` (SAC with the policy loss through the model, D3P-planned
+        actions and evaluations).
       chains: the PETS layer: a Langevin critic ensemble updated every learning step, and
         a Thompson actor.
       model_round: MBPO's model side: a refit and model rollouts every
@@ -110,40 +116,65 @@ class DeepAgent(NamedTuple):
         its own (``pets.train._pets_rng``), so that with ε = 0 it is its base agent bit for
         bit.
       configs: the sub-configs of ``TrainConfig`` that enter its run id.
+      label: its curve's name in the figures (``paper_figures.pets_learning_curves``); with
+        chains, the action search, n and burn-in follow it in parentheses.
+      paper: its ``preset = "paper"`` values, ``preset(env) -> (overrides, sources)``
+        (``pets.presets``), or None: it has none, and asking for them is refused.
       thompson_fields: the ``thompson`` fields that enter its run id (None: all of them).
+      search_labels: the paper's names of the agent by action search, where they differ
+        from ``label`` (PETS-POMP: GB- with Adam, GF- with DBAS).
     """
 
     act: Callable
-    learner: str
+    learner: LearnerFactory
     chains: bool
     model_round: bool
     epsilon: bool
     own_rng: bool
     configs: tuple[str, ...]
+    label: str
+    paper: Optional[Callable[[str], tuple[dict, dict]]] = None
     thompson_fields: Optional[tuple[str, ...]] = None
+    search_labels: Optional[dict[str, str]] = None
 
 
 _PETS = ("langevin", "thompson")
 _MODEL = ("mbpo", "dynamics")
 
 DEEP_AGENTS: dict[str, DeepAgent] = {
-    "sac": DeepAgent(act=policy_sample, learner="sac", chains=False, model_round=False,
-                     epsilon=False, own_rng=False, configs=("sac",)),
-    "pets-sac": DeepAgent(act=thompson_or_policy, learner="sac", chains=True,
+    "sac": DeepAgent(act=policy_sample, learner=sac.make, chains=False, model_round=False,
+                     epsilon=False, own_rng=False, configs=("sac",), label="SAC",
+                     paper=presets.none),
+    "pets-sac": DeepAgent(act=thompson_or_policy, learner=sac.make, chains=True,
                           model_round=False, epsilon=True, own_rng=False,
-                          configs=("sac",) + _PETS),
-    "mbpo": DeepAgent(act=policy_sample, learner="sac", chains=False, model_round=True,
-                      epsilon=False, own_rng=False, configs=("sac",) + _MODEL),
-    "pets-mbpo": DeepAgent(act=thompson_or_policy, learner="sac", chains=True,
+                          configs=("sac",) + _PETS, label="PETS-SAC", paper=presets.pets_sac),
+    "mbpo": DeepAgent(act=policy_sample, learner=sac.make, chains=False, model_round=True,
+                      epsilon=False, own_rng=False, configs=("sac",) + _MODEL, label="MBPO",
+                      paper=presets.mbpo),
+    "pets-mbpo": DeepAgent(act=thompson_or_policy, learner=sac.make, chains=True,
                            model_round=True, epsilon=True, own_rng=False,
-                           configs=("sac",) + _PETS + _MODEL),
-    "pomp": DeepAgent(act=plan, learner="pomp", chains=False, model_round=True,
-                      epsilon=False, own_rng=False, configs=("sac",) + _MODEL + ("pomp",)),
-    "pets-pomp": DeepAgent(act=thompson_or_plan, learner="pomp", chains=True,
+                           configs=("sac",) + _PETS + _MODEL, label="PETS-MBPO",
+                           paper=presets.pets_mbpo),
+    "pomp": DeepAgent(act=plan, learner=pomp.make, chains=False, model_round=True,
+                      epsilon=False, own_rng=False, configs=("sac",) + _MODEL + ("pomp",),
+                      label="POMP", paper=presets.pomp),
+    "pets-pomp": DeepAgent(act=thompson_or_plan, learner=pomp.make, chains=True,
                            model_round=True, epsilon=True, own_rng=True,
-                           configs=("sac",) + _PETS + _MODEL + ("pomp",)),
-    "eps-sac": DeepAgent(act=uniform_or_policy, learner="sac", chains=False,
+                           configs=("sac",) + _PETS + _MODEL + ("pomp",), label="PETS-POMP",
+                           paper=presets.pets_pomp,
+                           search_labels={"adam": "GB-PETS-POMP", "dbas": "GF-PETS-POMP"}),
+    "eps-sac": DeepAgent(act=uniform_or_policy, learner=sac.make, chains=False,
                          model_round=False, epsilon=True, own_rng=True,
-                         configs=("sac", "thompson"), thompson_fields=EPSILON_FIELDS),
+                         configs=("sac", "thompson"), label="eps-uniform SAC",
+                         paper=presets.epsilon_only, thompson_fields=EPSILON_FIELDS),
 }
 AGENTS = tuple(DEEP_AGENTS)
+"""The agents at import (``DEEP_AGENTS`` itself is what validation reads)."""
+
+
+def agent_row(agent: str) -> DeepAgent:
+    """The row of ``agent``; a one-line ConfigError naming the agents for any other name."""
+    row = DEEP_AGENTS.get(agent)
+    if row is None:
+        raise ConfigError(f"unknown deep agent {agent!r} (agents: {', '.join(DEEP_AGENTS)})")
+    return row

@@ -32,59 +32,17 @@ import pickle
 import struct
 import sys
 from pathlib import Path
-from typing import NamedTuple
-
 import jax
 import numpy as np
 
 from lab import faults
 from lab import validation as v
 from .envs import Env
+from .loop.state import LoopState
 from .replay import ReplayBuffer
 
 __all__ = ["LoopState", "CheckpointError", "save", "load", "read", "to_numpy", "encode", "decode",
            "write_file", "resume_bytes", "step_of", "previous", "header_step"]
-
-
-class LoopState(NamedTuple):
-    """Everything the environment loop carries from one step to the next.
-
-    Attributes:
-      step: environment steps done.
-      sac_state: the SAC TrainState.
-      ens_state: the LangevinState (PETS-SAC) or None.
-      key: the loop's JAX key (actions, Thompson searches).
-      rng: the numpy Generator (warm-up actions, the ε coin, minibatch indices).
-      buffer: the ReplayBuffer.
-      env_state: the training simulator's state (``Env.get_state``); filled in by ``save``.
-      obs: the current observation.
-      ep_ret: return of the current training episode so far.
-      ep_len: length of the current training episode so far.
-      n_ts: Thompson-sampling actions taken.
-      evals: [(step, mean return, std return)] of the evaluations so far.
-      ep_returns: [(step, return)] of the finished training episodes.
-      model: MBPO's ``pets.mbpo.ModelState`` (model, model buffer, its key and generator),
-        or None for model-free agents.
-      pets_rng: PETS-POMP's and eps-sac's own numpy Generator (the ε coin; the chains'
-        minibatches, the uniform actions), kept apart so that the base agent's streams are
-        untouched, or None.
-    """
-
-    step: int
-    sac_state: object
-    ens_state: object
-    key: object
-    rng: np.random.Generator
-    buffer: ReplayBuffer
-    env_state: object
-    obs: np.ndarray
-    ep_ret: float
-    ep_len: int
-    n_ts: int
-    evals: list
-    ep_returns: list
-    model: object = None
-    pets_rng: object = None
 
 
 def to_numpy(tree):
@@ -263,7 +221,7 @@ def save(path: Path, run_id: str, state: LoopState, env: Env) -> None:
     """Write ``state`` (with ``env``'s simulator state) as the checkpoint of ``run_id``
     (``encode``, ``write_file``)."""
     fields = state._replace(
-        sac_state=to_numpy(state.sac_state), ens_state=to_numpy(state.ens_state),
+        learner_state=to_numpy(state.learner_state), ens_state=to_numpy(state.ens_state),
         key=np.asarray(state.key), rng=state.rng.bit_generator.state,
         buffer=state.buffer.state_dict(), env_state=env.get_state(),
         evals=list(state.evals), ep_returns=list(state.ep_returns),
@@ -293,6 +251,8 @@ def load(path: Path, run_id: str, env: Env | None = None,
     other = ck.pop("run_id")
     if other != run_id:
         raise v.ConfigError(f"checkpoint {path} belongs to run {other}, not {run_id}")
+    if "sac_state" in ck:   # written before the field's name was the learner's
+        ck["learner_state"] = ck.pop("sac_state")
     state = LoopState(**{"model": None, **ck})  # checkpoints before MBPO have no model
     rng = np.random.default_rng()
     rng.bit_generator.state = state.rng
@@ -303,7 +263,8 @@ def load(path: Path, run_id: str, env: Env | None = None,
     if env is not None:
         env.set_state(state.env_state)
     as_jax = lambda tree: jax.tree.map(jax.numpy.asarray, tree)  # noqa: E731
-    return state._replace(sac_state=as_jax(state.sac_state), ens_state=as_jax(state.ens_state),
+    return state._replace(learner_state=as_jax(state.learner_state),
+                          ens_state=as_jax(state.ens_state),
                           key=jax.numpy.asarray(state.key), rng=rng, pets_rng=pets_rng,
                           buffer=ReplayBuffer.from_state_dict(state.buffer),
                           model=None if state.model is None else _mbpo().from_disk(state.model))

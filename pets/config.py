@@ -14,21 +14,20 @@ from pathlib import Path
 from typing import Optional
 
 from lab import validation as v
-from .agents import AGENTS, DEEP_AGENTS, DeepAgent
+from .agents import AGENTS, DEEP_AGENTS, DeepAgent, agent_row
 from .dynamics import DynamicsConfig
 from .envs import ENVS, sparse_threshold
 from .langevin import LangevinConfig
 from .mbpo import MBPOConfig
 from .pomp import POMPConfig
-from .presets import PRESETS, paper_preset
+from .presets import PRESETS
 from .sac import SACConfig
 from .termination import termination_fn
 from .thompson import ThompsonConfig
 
 __all__ = ["AGENTS", "SUB_CONFIGS", "TrainConfig", "make_config", "config_from_json", "run_id_of",
-           "checkpoint_path", "jsonable"]
+           "checkpoint_path", "jsonable", "paper_preset"]
 
-_MODEL_FREE = tuple(name for name, kind in DEEP_AGENTS.items() if not kind.model_round)
 SUB_CONFIGS = (("sac", SACConfig), ("langevin", LangevinConfig), ("thompson", ThompsonConfig),
                ("mbpo", MBPOConfig), ("dynamics", DynamicsConfig), ("pomp", POMPConfig))
 
@@ -95,7 +94,7 @@ class TrainConfig:
 
     def __post_init__(self):
         c = "TrainConfig"
-        v.choice(c, "agent", self.agent, AGENTS)
+        v.choice(c, "agent", self.agent, tuple(DEEP_AGENTS))
         v.choice(c, "env", self.env, tuple(ENVS))
         sparse_threshold(self.env, self.sparse_threshold)
         if self.kind.model_round:  # model rollouts must stop where the env would
@@ -105,7 +104,7 @@ class TrainConfig:
                 raise v.ConfigError(f"{c}.agent {self.agent} rolls out a model and needs the "
                                     f"env's termination rule, which {self.env} lacks "
                                     f"(pets.termination); model-free agents: "
-                                    f"{', '.join(_MODEL_FREE)}") from None
+                                    f"{', '.join(_model_free())}") from None
         v.integer(c, "steps", self.steps, 1)
         v.integer(c, "seed", self.seed, 0)
         v.integer(c, "learning_starts", self.learning_starts, 1)
@@ -125,6 +124,26 @@ class TrainConfig:
                                 f"learning start), got {self.buffer_size!r}")
         if self.preset is not None:
             v.choice(c, "preset", self.preset, PRESETS)
+
+
+def _model_free() -> tuple[str, ...]:
+    return tuple(name for name, kind in DEEP_AGENTS.items() if not kind.model_round)
+
+
+def paper_preset(agent: str, env: str) -> tuple[dict, dict]:
+    """The paper's values for ``agent`` on ``env`` (its row's ``paper``, ``pets.presets``):
+    (overrides {field: value}, sources {field: "table / default"}).
+
+    Raises:
+      ConfigError: an unknown agent, or one whose row has no paper values (one line).
+      ValueError: the paper has no values for this agent on ``env``.
+    """
+    row = agent_row(agent)
+    if row.paper is None:
+        raise v.ConfigError(f"TrainConfig.preset 'paper' has no values for agent {agent} "
+                            f"(its row of pets.agents.DEEP_AGENTS names none); set the "
+                            f"hyperparameters without --preset")
+    return row.paper(env)
 
 
 # Fields that do not change a run's numbers: they are left out of its identity, so a run
@@ -188,6 +207,8 @@ def make_config(**fields) -> TrainConfig:
             v.choice("TrainConfig", "env", env, tuple(ENVS))
         try:
             merged.update(paper_preset(agent, env)[0])
+        except v.ConfigError:      # an unknown agent, or one without paper values
+            raise
         except ValueError as err:  # the paper has no row for this agent on this env
             raise v.ConfigError(f"TrainConfig.preset 'paper' has no values for agent {agent} "
                                 f"on {env} ({err}); set the hyperparameters without "

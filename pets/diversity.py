@@ -40,11 +40,11 @@ from .train import config_from_json, load_agent, load_dynamics
 __all__ = ["rollout_heights", "record", "main"]
 
 
-def rollout_heights(config, base, critics, actor, sac_state, ens_state, step: int,
+def rollout_heights(config, base, critics, actor, learner_state, ens_state, step: int,
                     n_rollouts: int = 30, horizon: int = 40, seed: int = 0,
                     dynamics=None) -> np.ndarray:
     """Torso heights ``(n_rollouts, horizon)`` of rollouts from one start state
-    (``dynamics``: the ensemble's DynamicsState, POMP agents only)."""
+    (``dynamics``: the ensemble's DynamicsState, for a learner that ``uses_model``)."""
     seq = np.random.SeedSequence(seed)
     env_seq, np_seq, jax_seq = seq.spawn(3)
     env = Env(config.env, env_seq, config.sparse_threshold)
@@ -61,7 +61,7 @@ def rollout_heights(config, base, critics, actor, sac_state, ens_state, step: in
         obs = obs0
         for t in range(horizon):
             key, k = jax.random.split(key)
-            action, _ = kind.act(k, ActInputs(base, actor, sac_state, ens_state, dynamics, obs,
+            action, _ = kind.act(k, ActInputs(base, actor, learner_state, ens_state, dynamics, obs,
                                               rng, eps, env.act_dim))
             obs, _, term, _ = env.step(np.asarray(action))
             heights[r, t] = env.body_height()
@@ -100,7 +100,7 @@ def _run(a: argparse.Namespace) -> int:
         return 2
     config = config_from_json(stored)
     agent = load_agent(config, a.checkpoint)
-    dynamics = load_dynamics(config, a.checkpoint) if config.kind.learner == "pomp" else None
+    dynamics = load_dynamics(config, a.checkpoint) if agent[0].uses_model else None
     heights = rollout_heights(config, *agent, n_rollouts=a.rollouts, horizon=a.horizon,
                               seed=a.seed, dynamics=dynamics)
     record(a.store, a.run_id, heights)

@@ -33,6 +33,7 @@ row), and the model's second derivatives (dropped: ``pets.d3p``).
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -46,7 +47,7 @@ from .replay import Batch
 from .sac import SAC, SACConfig
 from .termination import termination_fn
 
-__all__ = ["POMPConfig", "POMPAgent"]
+__all__ = ["POMPConfig", "POMPAgent", "make"]
 
 F32 = jnp.float32
 
@@ -105,7 +106,8 @@ class POMPAgent(SAC):
     (the module docstring); ``plan(key, state, dyn_state, obs, evaluation)`` is the acting
     rule. The ensemble's numbers are the caller's (``pets.mbpo.ModelState.dynamics``);
     this object holds only the (static) network definition, built from the same
-    ``DynamicsConfig`` as MBPO's model side.
+    ``DynamicsConfig`` as MBPO's model side. A ``pets.learner.Planner``: ``uses_model`` and
+    ``plans`` are true.
 
     Args:
       config: SACConfig.
@@ -114,6 +116,9 @@ class POMPAgent(SAC):
       dynamics: DynamicsConfig (the ensemble the run trains).
       env: environment name (its termination rule).
     """
+
+    uses_model = True
+    plans = True
 
     def __init__(self, config: SACConfig, obs_dim: int, act_dim: int, pomp: POMPConfig,
                  dynamics: DynamicsConfig, env: str):
@@ -197,3 +202,17 @@ class POMPAgent(SAC):
         plan, info = d3p(step_fn, value_fn, obs, actions0, n, self.settings, self.terminated)
         return plan[0], info
 
+
+
+@functools.lru_cache(maxsize=16)
+def _cached(config: SACConfig, obs_dim: int, act_dim: int, pomp: POMPConfig,
+            dynamics: DynamicsConfig, env: str) -> POMPAgent:
+    return POMPAgent(config, obs_dim, act_dim, pomp, dynamics, env)
+
+
+def make(config, obs_dim: int, act_dim: int) -> POMPAgent:
+    """The learner factory of the POMP rows (``pets.learner.LearnerFactory``): POMP with the
+    run's ``sac``, ``pomp`` and ``dynamics`` configs and its env's termination rule; one
+    object per those, so that runs differing only in PETS settings share its compiled
+    programs (the planner is the costly one)."""
+    return _cached(config.sac, obs_dim, act_dim, config.pomp, config.dynamics, config.env)

@@ -13,7 +13,7 @@ what a process without the theory side does.
 * ``jit(fn, **kw)`` — ``jax.jit(fn, **kw)`` whose calls (tracing and argument conversion
   included) run in ``float32_mode``; the deep side's only way to compile a program.
 * ``float32_mode()`` — the context manager (``jax.enable_x64(False)``); ``pets.train.train``
-  and ``pets.evaluation.evaluate`` run inside it.
+  and ``pets.loop.evaluate.evaluate`` run inside it.
 
 The environment boundary is float32 too: ``pets.envs.Env`` returns float32 observations,
 actions reach it as float32, and the replay stores float32 (rewards are cast where the

@@ -1,8 +1,10 @@
 """Per-environment PETS hyperparameters from the paper's tables (App. B.2).
 
-``paper_preset(agent, env)`` returns field overrides ``{field: value}`` for the Thompson and
-Langevin configs, and where each came from. The paper gives ε, n (posterior samples),
-gradient-ascent steps and the ascent learning rate η':
+Each row of the deep-agent table names its preset here (``pets.agents.DeepAgent.paper``): a
+function ``preset(env) -> (overrides {field: value}, sources {field: "table / default"})``
+(``pets.config.paper_preset(agent, env)`` looks it up; a ValueError names an env the paper
+has no values for). The paper gives ε, n (posterior samples), gradient-ascent steps and the
+ascent learning rate η':
 
 * the PETS-SAC table (Table 3; its caption placement is ambiguous, REFERENCES.md says it may
   be PETS-MBPO's): HalfCheetah 0.8 / 50 / 100 / 0.01, Ant 0.4 / - / 40 / 0.01,
@@ -44,10 +46,8 @@ from __future__ import annotations
 
 from typing import NamedTuple, Optional
 
-from .agents import DEEP_AGENTS
-
-__all__ = ["PRESETS", "DEFAULT_N_CHAINS", "Row", "paper_preset", "PAPER_TABLES", "MBPO_PAPER",
-           "POMP_PAPER"]
+__all__ = ["PRESETS", "DEFAULT_N_CHAINS", "Row", "PAPER_TABLES", "MBPO_PAPER", "POMP_PAPER",
+           "none", "pets_sac", "epsilon_only", "mbpo", "pets_mbpo", "pomp", "pets_pomp"]
 
 DEFAULT_N_CHAINS = 10
 PRESETS = ("paper",)
@@ -127,48 +127,15 @@ def _base(env: str) -> str:
     return name.replace("Truncated", "")
 
 
-def paper_preset(agent: str, env: str) -> tuple[dict, dict]:
-    """Overrides of the paper's tables for ``agent`` on ``env``.
+def none(env: str) -> tuple[dict, dict]:
+    """SAC's row: an empty preset (its defaults are the usual ones)."""
+    return {}, {}
 
-    Returns:
-      (overrides {field: value}, sources {field: "table / default"}). ``sac`` gets no PETS
-      fields (an empty preset: SAC's defaults are the usual ones); ``eps-sac`` gets PETS-SAC's
-      ε alone.
-    """
-    # An unknown agent reads PETS-SAC's row here; TrainConfig refuses it after the merge.
-    kind = DEEP_AGENTS.get(agent, DEEP_AGENTS["pets-sac"])
-    over_sac = kind.learner == "sac" and not kind.model_round
-    if over_sac and not kind.epsilon:   # SAC: an empty preset, its defaults are the usual ones
-        return {}, {}
-    if over_sac and not kind.chains:    # ε-uniform: PETS-SAC's ε, so both take as many ε actions
-        over, src = paper_preset("pets-sac", env)
-        return {"epsilon": over["epsilon"]}, {"epsilon": src["epsilon"]}
+
+def pets_sac(env: str) -> tuple[dict, dict]:
+    """PETS-SAC: ε, n, ascent steps and learning rate of Table 3 where it lists ``env``, else
+    of Table 1, and Algorithm 2's DBAS settings."""
     base = _base(env)
-    if kind.learner == "pomp":
-        if base not in POMP_PAPER:
-            raise ValueError(f"no POMP preset for env {env!r}")
-        over = {**_POMP_COMMON, **POMP_PAPER[base]}
-        src = {k: f"POMP paper {base}" for k in over}
-        if not kind.chains:
-            return over, src
-        row = PAPER_TABLES["table1-pets-pomp"][base]  # Table 1 is PETS-POMP's
-        over.update({"epsilon": row.epsilon, "n_grad_steps": row.n_grad_steps,
-                     "grad_lr": row.grad_lr, "n_chains": row.n_chains or DEFAULT_N_CHAINS,
-                     **DBAS_PAPER})
-        src.update({k: "table1-pets-pomp" for k in ("epsilon", "n_grad_steps", "grad_lr")})
-        src["n_chains"] = ("table1-pets-pomp" if row.n_chains
-                           else f"default {DEFAULT_N_CHAINS} (blank in table1-pets-pomp)")
-        src.update({k: "Algorithm 2" for k in DBAS_PAPER})
-        return over, src
-    if kind.model_round:
-        if base not in MBPO_PAPER:
-            raise ValueError(f"no MBPO preset for env {env!r}")
-        over = {**_MBPO_COMMON, **MBPO_PAPER[base]}
-        src = {k: f"MBPO config {base}" for k in over}
-        if not kind.chains:
-            return over, src
-        pets_over, pets_src = paper_preset("pets-sac", env)
-        return {**over, **pets_over}, {**src, **pets_src}
     table = "table3-pets-sac" if base in PAPER_TABLES["table3-pets-sac"] else "table1-pets-pomp"
     if base not in PAPER_TABLES[table]:
         raise ValueError(f"no paper preset for env {env!r}")
@@ -177,5 +144,52 @@ def paper_preset(agent: str, env: str) -> tuple[dict, dict]:
             "n_chains": row.n_chains or DEFAULT_N_CHAINS, **DBAS_PAPER}
     src = {k: table for k in ("epsilon", "n_grad_steps", "grad_lr")}
     src["n_chains"] = table if row.n_chains else f"default {DEFAULT_N_CHAINS} (blank in {table})"
+    src.update({k: "Algorithm 2" for k in DBAS_PAPER})
+    return over, src
+
+
+def epsilon_only(env: str) -> tuple[dict, dict]:
+    """eps-sac: PETS-SAC's ε alone, so that both take as many ε actions."""
+    over, src = pets_sac(env)
+    return {"epsilon": over["epsilon"]}, {"epsilon": src["epsilon"]}
+
+
+def mbpo(env: str) -> tuple[dict, dict]:
+    """MBPO: ``MBPO_PAPER``'s row of ``env``."""
+    base = _base(env)
+    if base not in MBPO_PAPER:
+        raise ValueError(f"no MBPO preset for env {env!r}")
+    over = {**_MBPO_COMMON, **MBPO_PAPER[base]}
+    return over, {k: f"MBPO config {base}" for k in over}
+
+
+def pets_mbpo(env: str) -> tuple[dict, dict]:
+    """PETS-MBPO: MBPO's row and PETS-SAC's Thompson and chain values."""
+    over, src = mbpo(env)
+    pets_over, pets_src = pets_sac(env)
+    return {**over, **pets_over}, {**src, **pets_src}
+
+
+def pomp(env: str) -> tuple[dict, dict]:
+    """POMP: ``POMP_PAPER``'s row of ``env``."""
+    base = _base(env)
+    if base not in POMP_PAPER:
+        raise ValueError(f"no POMP preset for env {env!r}")
+    over = {**_POMP_COMMON, **POMP_PAPER[base]}
+    return over, {k: f"POMP paper {base}" for k in over}
+
+
+def pets_pomp(env: str) -> tuple[dict, dict]:
+    """PETS-POMP: POMP's row, Table 1's (the PETS-POMP table's) ε, n, ascent steps and
+    learning rate, and Algorithm 2's DBAS settings."""
+    over, src = pomp(env)
+    base = _base(env)
+    row = PAPER_TABLES["table1-pets-pomp"][base]  # Table 1 is PETS-POMP's
+    over.update({"epsilon": row.epsilon, "n_grad_steps": row.n_grad_steps,
+                 "grad_lr": row.grad_lr, "n_chains": row.n_chains or DEFAULT_N_CHAINS,
+                 **DBAS_PAPER})
+    src.update({k: "table1-pets-pomp" for k in ("epsilon", "n_grad_steps", "grad_lr")})
+    src["n_chains"] = ("table1-pets-pomp" if row.n_chains
+                       else f"default {DEFAULT_N_CHAINS} (blank in table1-pets-pomp)")
     src.update({k: "Algorithm 2" for k in DBAS_PAPER})
     return over, src

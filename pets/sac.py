@@ -2,7 +2,7 @@
 
 The agent is a pure function pair over a NamedTuple (acme / cleanrl style)::
 
-    sac = SAC(config, obs_dim, act_dim)
+    sac = SAC(config, obs_dim, act_dim)         # or make(train_config, obs_dim, act_dim)
     state = sac.init(key)                       # key from the caller, nothing global
     state, metrics = sac.update(state, batches) # batches: Batch with leading (G, B)
 
@@ -26,6 +26,7 @@ update-to-data ratio. One gradient step, in order:
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import NamedTuple, Optional
 
 import jax
@@ -37,7 +38,7 @@ from .networks import Actor, TwinCritic, tanh_gaussian_sample
 from .precision import jit
 from .replay import Batch
 
-__all__ = ["SACConfig", "TrainState", "SAC"]
+__all__ = ["SACConfig", "TrainState", "SAC", "make"]
 
 F32 = jnp.float32
 
@@ -111,15 +112,22 @@ class TrainState(NamedTuple):
 
 
 class SAC:
-    """SAC for ``obs_dim``-dimensional observations and actions in ``[-1, 1]^act_dim``.
+    """SAC for ``obs_dim``-dimensional observations and actions in ``[-1, 1]^act_dim``: a
+    ``pets.learner.Learner`` with the parts the PETS layer and MBPO's rollouts use (``actor``,
+    ``critic``, ``soft_target``), learning from the data alone (``uses_model``, ``plans``
+    false).
 
     The object holds only static things (modules, optimisers, config); all numbers are in
     ``TrainState``.
     """
 
+    uses_model = False
+    plans = False
+
     def __init__(self, config: SACConfig, obs_dim: int, act_dim: int):
         self.config = config
         self.obs_dim, self.act_dim = obs_dim, act_dim
+        self.gradient_steps, self.batch_size = config.gradient_steps, config.batch_size
         self.actor = Actor(config.hidden, act_dim)
         self.critic = TwinCritic(config.hidden)
         self.actor_tx = optax.adam(config.actor_lr)
@@ -232,3 +240,15 @@ class SAC:
         """The deterministic evaluation action tanh(μ(x))."""
         mean, _ = self.actor.apply(actor_params, jnp.asarray(obs, F32))
         return jnp.tanh(mean)
+
+
+@functools.lru_cache(maxsize=16)
+def _cached(config: SACConfig, obs_dim: int, act_dim: int) -> SAC:
+    return SAC(config, obs_dim, act_dim)
+
+
+def make(config, obs_dim: int, act_dim: int) -> SAC:
+    """The learner factory of the SAC rows (``pets.learner.LearnerFactory``): SAC with the
+    run's ``config.sac``; one object per (SACConfig, sizes), so that runs that differ in
+    other settings share its compiled programs."""
+    return _cached(config.sac, obs_dim, act_dim)

@@ -23,7 +23,7 @@ and a list of lists the grid. Fields the sweep sets itself are refused: ``store`
 ``checkpoint_every`` (default 10,000) is also the length of one job of a run.
 
 The skeleton (name, seeds, studies, the two passes) is ``lab.sweepfile``'s; this module is
-its deep kind. Agents are those of ``pets.config.AGENTS`` (the registry ``lmclsvi train``
+its deep kind. Agents are the rows of ``pets.agents.DEEP_AGENTS`` (the table ``lmclsvi train``
 uses), so new ones are available here as soon as they are registered there. A run is
 identified by its run id (``pets.config.run_id_of``: agent, env, seed and a hash of every
 field that changes its numbers), so the same run in two studies or two sweeps is trained once; two entries that
@@ -227,13 +227,13 @@ KIND = _DeepKind()
 
 def _merged(top: dict, outer: dict, inner: dict, at: str) -> dict:
     """One grid point's fields (innermost wins), its agent and ``checkpoint_every`` checked."""
-    from .config import AGENTS
+    from .config import DEEP_AGENTS
     merged = {**top, **outer, **inner}
     merged.setdefault("checkpoint_every", DEFAULT_CHECKPOINT_EVERY)
     agent = merged.get("agent", "sac")
-    if agent not in AGENTS:
+    if agent not in DEEP_AGENTS:
         raise SweepFileError(f"{at}.agent: {agent!r} is not an agent of this "
-                             f"installation (agents: {', '.join(AGENTS)})")
+                             f"installation (agents: {', '.join(DEEP_AGENTS)})")
     every = merged["checkpoint_every"]
     if isinstance(every, int) and not isinstance(every, bool) and every < 1:
         raise SweepFileError(f"{at}: checkpoint_every must be an integer >= 1 "

@@ -18,9 +18,9 @@ deep-agent table (``pets.agents.DEEP_AGENTS``); per environment step t (0-based,
    every chain (or of ``chains_per_step`` random ones), each on its own minibatch.
 
 Then the hooks (``pets.loop``): a row of metrics every ``log_every`` steps, an evaluation
-every ``eval_every`` steps (``pets.evaluation``; POMP's plan too, 5 D3P iterations from the
+every ``eval_every`` steps (``pets.loop.evaluate``; POMP's plan too, 5 D3P iterations from the
 mean), a checkpoint every ``checkpoint_every`` steps holding the whole ``LoopState``
-(``pets.checkpoint``); their outputs go to the store, TensorBoard and the progress bar.
+(``pets.loop.state``, written by ``pets.checkpoint``); their outputs go to the store, TensorBoard and the progress bar.
 ``resume=True`` continues from the latest checkpoint and gives the same numbers as the
 uninterrupted run (on CPU).
 
@@ -51,26 +51,24 @@ import numpy as np
 from lab import faults, jax_cache, validation as v
 
 from . import checkpoint
-from .checkpoint import LoopState, to_numpy
+from .checkpoint import to_numpy
 from .config import (AGENTS, TrainConfig, checkpoint_path, config_from_json, make_config,
                      run_id_of)
 from .envs import Env, seed_int
-from .evaluation import evaluate
 from .langevin import LangevinCritics
 from .loop import core
 from .loop.board import Board
 from .loop.checkpointing import Checkpointer
 from .loop.core import Parts
-from .loop.evaluate import Evaluator
+from .loop.state import LoopState
+from .loop.evaluate import Evaluator, evaluate
 from .loop.metrics_log import MetricsLog
 from .loop.progress import ProgressBar
 from .loop.sinks import Sinks
 from .loop.store_sink import StoreSink
 from .mbpo import MBPO
-from .pomp import POMPAgent
 from .precision import float32_mode
 from .replay import ReplayBuffer, check_memory
-from .sac import SAC
 from .results import Store
 from .thompson import ThompsonActor
 from .timings import Timings
@@ -87,7 +85,8 @@ class TrainResult(NamedTuple):
       steps: environment steps done.
       evals: [(step, mean return, std return)].
       episode_returns: [(step, training episode return)].
-      sac_state: final SAC TrainState (numpy leaves).
+      learner_state: the base learner's final state (numpy leaves; SAC's and POMP's
+        ``pets.sac.TrainState``).
       langevin_state: final LangevinState or None.
       thompson_actions: how many actions were Thompson-sampling ones.
       model_state: final ``pets.mbpo.ModelState`` (MBPO agents) or None.
@@ -97,41 +96,25 @@ class TrainResult(NamedTuple):
     steps: int
     evals: list
     episode_returns: list
-    sac_state: object
+    learner_state: object
     langevin_state: object
     thompson_actions: int
     model_state: object = None
 
 
 @functools.lru_cache(maxsize=16)
-def _base_agent(sac_cfg, obs_dim, act_dim, pomp=None):
-    """SAC, or POMP for ``pomp = (POMPConfig, DynamicsConfig, env)`` (``_pomp_args``);
-    cached apart from the PETS layer, so that runs differing only in PETS settings share
-    the base agent's compiled programs (POMP's planner is the costly one)."""
-    if pomp is None:
-        return SAC(sac_cfg, obs_dim, act_dim)
-    return POMPAgent(sac_cfg, obs_dim, act_dim, *pomp)
-
-
-@functools.lru_cache(maxsize=16)
-def _agents(sac_cfg, langevin_cfg, thompson_cfg, obs_dim, act_dim, pomp=None):
-    """The (static) agent objects; cached so that runs with equal configs share compiled
-    programs (jit caches live on the objects), e.g. the seeds of one sweep."""
-    base = _base_agent(sac_cfg, obs_dim, act_dim, pomp)
-    if langevin_cfg is None:
-        return base, None, None
+def _pets_layer(base, langevin_cfg, thompson_cfg):
+    """The Langevin critics and the Thompson actor over the learner ``base``; cached like
+    the learner itself (its row's factory caches it), so that runs with equal configs share
+    compiled programs (jit caches live on the objects), e.g. the seeds of one sweep."""
     critics = LangevinCritics(langevin_cfg, base)
-    return base, critics, ThompsonActor(thompson_cfg, base, critics)
+    return critics, ThompsonActor(thompson_cfg, base, critics)
 
 
 @functools.lru_cache(maxsize=16)
 def _model_side(mbpo_cfg, dynamics_cfg, base, env_name, capacity):
-    """The (static) MBPO model side; cached like ``_agents``."""
+    """The (static) MBPO model side; cached like ``_pets_layer``."""
     return MBPO(mbpo_cfg, dynamics_cfg, base, env_name, capacity)
-
-
-def _pomp_args(cfg: TrainConfig):
-    return (cfg.pomp, cfg.dynamics, cfg.env) if cfg.kind.learner == "pomp" else None
 
 
 def _pets_rng(cfg: TrainConfig) -> Optional[np.random.Generator]:
@@ -144,25 +127,28 @@ def _pets_rng(cfg: TrainConfig) -> Optional[np.random.Generator]:
 
 
 def _agents_of(cfg: TrainConfig, env: Env):
-    """``_agents`` of a run: the PETS layer only for agents with chains."""
-    chains = cfg.kind.chains
-    return _agents(cfg.sac, cfg.langevin if chains else None, cfg.thompson if chains else None,
-                   env.obs_dim, env.act_dim, _pomp_args(cfg))
+    """The (static) agent objects of a run: its row's learner, and the PETS layer (critics,
+    Thompson actor) for rows with chains, else None, None."""
+    base = cfg.kind.learner(cfg, env.obs_dim, env.act_dim)
+    if not cfg.kind.chains:
+        return base, None, None
+    return (base, *_pets_layer(base, cfg.langevin, cfg.thompson))
 
 
 def load_agent(config: TrainConfig, path: Optional[Path] = None):
     """The agent objects and states of a run's checkpoint (``checkpoint_path`` by default).
 
     Returns:
-      (base, critics, thompson_actor, sac_state, ens_state, step): the base learner (SAC or
-      POMP); critics, actor and ens_state are None without the PETS layer.
+      (base, critics, thompson_actor, learner_state, ens_state, step): the base learner (the
+      row's ``pets.learner.Learner``); critics, actor and ens_state are None without the
+      PETS layer.
     """
     path = Path(path) if path is not None else checkpoint_path(config)
     state = checkpoint.load(path, run_id_of(config))
     spec_env = Env(config.env, 0)
     base, critics, actor = _agents_of(config, spec_env)
     spec_env.close()
-    return base, critics, actor, state.sac_state, state.ens_state, state.step
+    return base, critics, actor, state.learner_state, state.ens_state, state.step
 
 
 def load_dynamics(config: TrainConfig, path: Optional[Path] = None):
@@ -182,7 +168,7 @@ def _fresh(cfg: TrainConfig, base, critics, env: Env, np_seq, jax_seq) -> LoopSt
     key = jax.random.PRNGKey(seed_int(jax_seq))  # raw uint32 key: pickles as an array
     key, k_sac, k_ens = jax.random.split(key, 3)
     return LoopState(
-        step=0, sac_state=base.init(k_sac),
+        step=0, learner_state=base.init(k_sac),
         ens_state=critics.init(k_ens) if critics is not None else None, key=key, rng=rng,
         buffer=ReplayBuffer(min(cfg.buffer_size, cfg.steps), env.obs_dim, env.act_dim),
         env_state=None, obs=env.reset(), ep_ret=0.0, ep_len=0, n_ts=0, evals=[],
@@ -280,7 +266,7 @@ def _start(cfg: TrainConfig, resume: bool, store, stop_at: Optional[int],
 
 
 def _result(r: _Run, steps: int, s: LoopState) -> TrainResult:
-    return TrainResult(r.run_id, steps, s.evals, s.ep_returns, to_numpy(s.sac_state),
+    return TrainResult(r.run_id, steps, s.evals, s.ep_returns, to_numpy(s.learner_state),
                        to_numpy(s.ens_state) if r.parts.kind.chains else None, s.n_ts, s.model)
 
 

@@ -34,7 +34,7 @@ TINY_POMP = dict(
 def tiny_config(tmp_path: Path | None, agent: str, steps: int, **over) -> TrainConfig:
     """The tiny config of ``agent`` for ``steps`` environment steps (see the module doc)."""
     root = tmp_path or Path(".")
-    fields = {**TINY_MODEL_BASED, **(TINY_POMP if DEEP_AGENTS[agent].learner == "pomp" else {}),
+    fields = {**TINY_MODEL_BASED, **(TINY_POMP if "pomp" in DEEP_AGENTS[agent].configs else {}),
               "agent": agent, "steps": steps, "store": str(root / "r.sqlite"),
               "checkpoint_dir": str(root / "ck"), **over}
     return make_config(**fields)

@@ -187,7 +187,7 @@ def _params(folder: Path):
     (path,) = sorted(folder.glob("*.pkl"))
     raw = ck.read(path)
     import jax
-    return raw["step"], [np.asarray(x).tobytes() for x in jax.tree.leaves(raw["sac_state"])]
+    return raw["step"], [np.asarray(x).tobytes() for x in jax.tree.leaves(raw["learner_state"])]
 
 
 @pytest.fixture(scope="module")

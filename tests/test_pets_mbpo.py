@@ -109,8 +109,8 @@ def runs(tmp_path_factory):
 
 def test_pets_mbpo_same_seed_same_bits(runs):
     a, b, *_ = runs
-    for x, y in zip(jax.tree.leaves((a.sac_state, a.langevin_state, a.model_state.dynamics)),
-                    jax.tree.leaves((b.sac_state, b.langevin_state, b.model_state.dynamics))):
+    for x, y in zip(jax.tree.leaves((a.learner_state, a.langevin_state, a.model_state.dynamics)),
+                    jax.tree.leaves((b.learner_state, b.langevin_state, b.model_state.dynamics))):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     ma, mb = a.model_state.buffer, b.model_state.buffer
     assert len(ma) == len(mb) > 0
@@ -136,9 +136,9 @@ def test_mbpo_checkpoint_and_resume_equals_the_uninterrupted_run(tmp_path, runs)
     train(_tiny(tmp_path, "pets-mbpo", 100, checkpoint_every=100, log_every=20))
     resumed = train(_tiny(tmp_path, "pets-mbpo", 140, checkpoint_every=100, log_every=20),
                     resume=True)
-    for x, y in zip(jax.tree.leaves((full.sac_state, full.langevin_state,
+    for x, y in zip(jax.tree.leaves((full.learner_state, full.langevin_state,
                                      full.model_state.dynamics)),
-                    jax.tree.leaves((resumed.sac_state, resumed.langevin_state,
+                    jax.tree.leaves((resumed.learner_state, resumed.langevin_state,
                                      resumed.model_state.dynamics))):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     np.testing.assert_array_equal(full.model_state.buffer.obs, resumed.model_state.buffer.obs)
@@ -216,8 +216,8 @@ def test_mbpo_at_real_ratio_one_is_sac_bit_for_bit(tmp_path):
     one = train(_tiny(tmp_path / "m", "mbpo", 100, real_ratio=1.0))
     half = train(_tiny(tmp_path / "h", "mbpo", 100, real_ratio=0.5))
     assert len(one.model_state.buffer) > 0  # the model side did run
-    for x, y in zip(jax.tree.leaves(sac.sac_state), jax.tree.leaves(one.sac_state)):
+    for x, y in zip(jax.tree.leaves(sac.learner_state), jax.tree.leaves(one.learner_state)):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     assert sac.episode_returns == one.episode_returns
     assert not all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in
-                   zip(jax.tree.leaves(sac.sac_state), jax.tree.leaves(half.sac_state)))
+                   zip(jax.tree.leaves(sac.learner_state), jax.tree.leaves(half.learner_state)))

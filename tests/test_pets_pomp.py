@@ -290,11 +290,11 @@ def _same(a, b):
 def test_pets_pomp_with_epsilon_zero_is_pomp_bit_for_bit(runs):
     pomp, eps0, eps1 = runs["pomp"], runs["eps0"], runs["eps1"]
     assert eps0.thompson_actions == 0 and eps1.thompson_actions == 120 - 60
-    assert _same((pomp.sac_state, pomp.model_state.dynamics),
-                 (eps0.sac_state, eps0.model_state.dynamics))
+    assert _same((pomp.learner_state, pomp.model_state.dynamics),
+                 (eps0.learner_state, eps0.model_state.dynamics))
     assert pomp.episode_returns == eps0.episode_returns and pomp.evals == eps0.evals
     # negative control: ε = 1 (every action a DBAS Thompson one) changes the run
-    assert not _same(pomp.sac_state, eps1.sac_state)
+    assert not _same(pomp.learner_state, eps1.learner_state)
     assert pomp.episode_returns != eps1.episode_returns or pomp.evals != eps1.evals \
         or not _same(pomp.model_state.buffer.obs, eps1.model_state.buffer.obs)
 
@@ -311,8 +311,8 @@ def test_pomp_same_seed_same_bits_and_checkpoint_resume(tmp_path, runs):
     cfg = _tiny(tmp_path, "pets-pomp", 120, checkpoint_every=100)
     train(cfg, stop_at=100)
     resumed = train(cfg, resume=True)
-    assert _same((full.sac_state, full.langevin_state, full.model_state.dynamics),
-                 (resumed.sac_state, resumed.langevin_state, resumed.model_state.dynamics))
+    assert _same((full.learner_state, full.langevin_state, full.model_state.dynamics),
+                 (resumed.learner_state, resumed.langevin_state, resumed.model_state.dynamics))
     np.testing.assert_array_equal(full.model_state.buffer.obs, resumed.model_state.buffer.obs)
     assert full.evals == resumed.evals and full.thompson_actions == resumed.thompson_actions
 

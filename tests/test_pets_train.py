@@ -24,7 +24,7 @@ def _cfg(tmp_path, name, **kw):
 
 
 def _leaves(result):
-    return jax.tree.leaves((result.sac_state, result.langevin_state))
+    return jax.tree.leaves((result.learner_state, result.langevin_state))
 
 
 def _same(a, b):
@@ -172,7 +172,7 @@ def test_divergence_stops_with_one_line_keeps_the_good_checkpoint_and_fails_the_
     assert "\n" not in str(err.value) and "--critic-lr" in str(err.value)
     ck = checkpoint.read(checkpoint_path(cfg))
     assert ck["step"] == 40 and all(np.all(np.isfinite(x)) for x in
-                                    jax.tree.leaves(ck["sac_state"]))
+                                    jax.tree.leaves(ck["learner_state"]))
     db = sqlite3.connect(tmp_path / "nan.sqlite")
     assert db.execute("SELECT status, steps_done FROM pets_runs").fetchall() == [("failed", 40)]
     assert db.execute("SELECT COUNT(*) FROM pets_metrics WHERE value IS NULL").fetchone()[0] == 0

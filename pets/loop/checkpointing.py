@@ -9,9 +9,9 @@ import jax
 import jax.numpy as jnp
 
 from .. import checkpoint
-from ..checkpoint import LoopState
 from ..precision import jit
 from .core import NonFinite
+from .state import LoopState
 
 __all__ = ["Checkpointer"]
 
@@ -36,7 +36,7 @@ class Checkpointer:
     def __call__(self, s: LoopState) -> None:
         """Save ``s`` (after checking that every parameter is finite: NonFinite if not)
         and mark the run's progress."""
-        if not bool(_all_finite((s.sac_state, s.ens_state))):
+        if not bool(_all_finite((s.learner_state, s.ens_state))):
             raise NonFinite(s.step, "network parameters")
         checkpoint.save(self.path, self.run_id, s, self.env)
         self.last_good = s.step

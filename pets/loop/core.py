@@ -3,7 +3,7 @@
 Each function takes the static ``Parts`` of the run and the ``LoopState`` before it and
 returns the state after it (``_replace``); the replay buffer, the numpy generators and the
 list of finished training episodes are updated in place. Randomness: the warm-up actions
-and SAC's minibatches come from ``LoopState.rng``; the ε coin and the chains' minibatches
+and the base learner's minibatches come from ``LoopState.rng``; the ε coin and the chains' minibatches
 from ``coin(s)`` (an agent's own generator, ``pets.agents.DeepAgent.own_rng``, else ``rng``);
 actions and searches from ``LoopState.key``.
 """
@@ -15,9 +15,9 @@ import jax
 import numpy as np
 
 from ..agents import ActInputs, DeepAgent
-from ..checkpoint import LoopState
 from ..mbpo import mix
 from ..thompson import epsilon_at
+from .state import LoopState
 
 __all__ = ["Parts", "Episode", "NonFinite", "coin", "act", "env_step", "learn"]
 
@@ -29,7 +29,7 @@ class Parts(NamedTuple):
       cfg: the run's ``TrainConfig``.
       kind: its row of the deep-agent table.
       env: the training ``pets.envs.Env``.
-      base: the base learner (``pets.sac.SAC`` or ``pets.pomp.POMPAgent``).
+      base: the base learner (a ``pets.learner.Learner``, from the row's factory).
       critics: the ``LangevinCritics`` or None (no PETS layer).
       actor: the ``ThompsonActor`` or None.
       model: the ``pets.mbpo.MBPO`` model side or None (model-free).
@@ -73,9 +73,9 @@ def act(p: Parts, s: LoopState, t: int) -> tuple[LoopState, np.ndarray]:
     if t < p.cfg.learning_starts:
         return s, s.rng.uniform(-1.0, 1.0, p.env.act_dim).astype(np.float32)
     key, k_act = jax.random.split(s.key)
-    dynamics = s.model.dynamics if p.kind.learner == "pomp" else None
+    dynamics = None if s.model is None else s.model.dynamics
     action, explored = p.kind.act(k_act, ActInputs(
-        p.base, p.actor, s.sac_state, s.ens_state, dynamics, s.obs, coin(s),
+        p.base, p.actor, s.learner_state, s.ens_state, dynamics, s.obs, coin(s),
         epsilon_at(p.cfg.thompson, t), p.env.act_dim))
     action = np.asarray(action)
     if not np.all(np.isfinite(action)):
@@ -110,23 +110,24 @@ def _sample(p: Parts, gen: np.random.Generator, s: LoopState, num_batches: int,
 
 def learn(p: Parts, s: LoopState, t: int) -> tuple[LoopState, Optional[dict]]:
     """Once the buffer holds ``learning_starts`` transitions: the model round when one is
-    due, one update of the base learner (``gradient_steps`` minibatches; POMP's loss also
-    takes the model) and of the Langevin chains. Returns the metrics (None: no update)."""
+    due, one update of the base learner (its ``gradient_steps`` minibatches of its
+    ``batch_size``; a learner that ``uses_model`` also gets the model, POMP's loss) and of
+    the Langevin chains. Returns the metrics (None: no update)."""
     cfg, kind = p.cfg, p.kind
     if len(s.buffer) < cfg.learning_starts:
         return s, None
     if kind.model_round and (t + 1 - cfg.learning_starts) % cfg.mbpo.model_train_freq == 0:
-        s = s._replace(model=p.model.round(s.model, s.sac_state, s.buffer, t + 1, p.rounds)[0])
-    aux = (s.model.dynamics,) if kind.learner == "pomp" else ()
-    batches = _sample(p, s.rng, s, cfg.sac.gradient_steps, cfg.sac.batch_size)
-    sac_state, metrics = p.base.update_donated(s.sac_state, batches, *aux)
+        s = s._replace(model=p.model.round(s.model, s.learner_state, s.buffer, t + 1, p.rounds)[0])
+    aux = (s.model.dynamics,) if p.base.uses_model else ()
+    batches = _sample(p, s.rng, s, p.base.gradient_steps, p.base.batch_size)
+    learner_state, metrics = p.base.update_donated(s.learner_state, batches, *aux)
     ens_state = s.ens_state
     if kind.chains:
         burn_in, k = cfg.langevin.burn_in, cfg.langevin.chains
-        batches = _sample(p, coin(s), s, burn_in * k, cfg.sac.batch_size)
+        batches = _sample(p, coin(s), s, burn_in * k, p.base.batch_size)
         batches = jax.tree.map(lambda x: x.reshape((burn_in, k) + x.shape[1:]), batches)
-        ens_state, lm = p.critics.update_donated(ens_state, sac_state, batches)
+        ens_state, lm = p.critics.update_donated(ens_state, learner_state, batches)
         metrics = {**metrics, **lm}
     if kind.model_round and s.model.metrics:  # the last round's, checkpointed with it
         metrics = {**metrics, **s.model.metrics}
-    return s._replace(sac_state=sac_state, ens_state=ens_state), metrics
+    return s._replace(learner_state=learner_state, ens_state=ens_state), metrics

@@ -5,9 +5,9 @@ import time
 
 import numpy as np
 
-from ..checkpoint import LoopState
 from ..thompson import epsilon_at
 from .core import NonFinite
+from .state import LoopState
 
 __all__ = ["MetricsLog"]
 
