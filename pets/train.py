@@ -18,9 +18,10 @@ deep-agent table (``pets.agents.DEEP_AGENTS``); per environment step t (0-based,
    every chain (or of ``chains_per_step`` random ones), each on its own minibatch.
 
 Then the hooks (``pets.loop``): a row of metrics every ``log_every`` steps, an evaluation
-every ``eval_every`` steps (``pets.loop.evaluate``; POMP's plan too, 5 D3P iterations from the
-mean), a checkpoint every ``checkpoint_every`` steps holding the whole ``LoopState``
-(``pets.loop.state``, written by ``pets.checkpoint``); their outputs go to the store, TensorBoard and the progress bar.
+every ``eval_every`` steps (``pets.loop.evaluate``; POMP's plan too, 5 D3P iterations from
+the mean), a checkpoint every ``checkpoint_every`` steps holding the whole ``LoopState``
+(``pets.loop.state``, written by ``pets.checkpoint``); their outputs go to the store,
+TensorBoard and the progress bar.
 ``resume=True`` continues from the latest checkpoint and gives the same numbers as the
 uninterrupted run (on CPU).
 

@@ -176,3 +176,18 @@ def test_divergence_stops_with_one_line_keeps_the_good_checkpoint_and_fails_the_
     db = sqlite3.connect(tmp_path / "nan.sqlite")
     assert db.execute("SELECT status, steps_done FROM pets_runs").fetchall() == [("failed", 40)]
     assert db.execute("SELECT COUNT(*) FROM pets_metrics WHERE value IS NULL").fetchone()[0] == 0
+
+
+def test_a_checkpoint_whose_learner_state_is_stored_as_sac_state_resumes_exactly(tmp_path):
+    """Checkpoints written while the loop state's field was named ``sac_state`` load: the
+    same checkpoint with that key resumes to the uninterrupted run's numbers."""
+    full = train(_cfg(tmp_path, "full", agent="sac"))
+    first = _cfg(tmp_path, "cut", agent="sac", steps=151, checkpoint_every=151)
+    train(first)
+    path = checkpoint_path(first)
+    raw = checkpoint.read(path)
+    raw["sac_state"] = raw.pop("learner_state")
+    checkpoint.write_file(path, checkpoint.encode(raw))
+    assert "learner_state" not in checkpoint.read(path)
+    resumed = train(_cfg(tmp_path, "cut", agent="sac", checkpoint_every=151), resume=True)
+    _same(full, resumed)

@@ -3,9 +3,9 @@
 Each function takes the static ``Parts`` of the run and the ``LoopState`` before it and
 returns the state after it (``_replace``); the replay buffer, the numpy generators and the
 list of finished training episodes are updated in place. Randomness: the warm-up actions
-and the base learner's minibatches come from ``LoopState.rng``; the ε coin and the chains' minibatches
-from ``coin(s)`` (an agent's own generator, ``pets.agents.DeepAgent.own_rng``, else ``rng``);
-actions and searches from ``LoopState.key``.
+and the base learner's minibatches come from ``LoopState.rng``; the ε coin and the chains'
+minibatches from ``coin(s)`` (an agent's own generator, ``pets.agents.DeepAgent.own_rng``,
+else ``rng``); actions and searches from ``LoopState.key``.
 """
 from __future__ import annotations
 
