@@ -103,7 +103,7 @@ def deep_fingerprints() -> dict[str, str]:
         with tempfile.TemporaryDirectory() as tmp:
             cfg = tiny_config(Path(tmp), agent, 80, eval_every=40, eval_episodes=1)
             res = train(cfg)
-        leaves = jax.tree_util.tree_leaves(res.sac_state)
+        leaves = jax.tree_util.tree_leaves(res.learner_state)
         out[f"deep/{agent}"] = _digest(np.asarray(res.evals, dtype=np.float64),
                                        np.asarray(res.episode_returns, dtype=np.float64),
                                        *leaves)

@@ -124,7 +124,7 @@ def check(path: str, store: str, n: int = 2000, episodes: int = 3) -> dict:
           f"{np.mean(stored_term & ~true_term):.4f}, true and not stored "
           f"{np.mean(true_term & ~stored_term):.4f})")
     sac = SAC(cfg.sac, obs.shape[1], act.shape[1])
-    params = ck["sac_state"].actor_params
+    params = ck.get("learner_state", ck.get("sac_state")).actor_params  # older files: sac_state
     env = Env(ENV, 7)
     for _ in range(episodes):
         o, done, steps = env.reset(), False, 0

@@ -22,7 +22,7 @@ def _cfg(tmp_path, name, **kw):
 
 
 def _params(result):
-    return jax.tree.leaves(result.sac_state)
+    return jax.tree.leaves(result.learner_state)
 
 
 def test_epsilon_zero_is_sac_bit_for_bit_and_epsilon_half_is_not(tmp_path):

@@ -37,7 +37,7 @@ rows = db.execute("SELECT step, mean_return, std_return, returns_json FROM pets_
                   "ORDER BY step").fetchall()
 rows += db.execute("SELECT step, name, value FROM pets_metrics WHERE name != 'steps_per_sec' "
                    "ORDER BY step, name").fetchall()
-leaves = jax.tree.leaves((r.sac_state, r.langevin_state,
+leaves = jax.tree.leaves((r.learner_state, r.langevin_state,
                           None if r.model_state is None else r.model_state.dynamics))
 h = hashlib.sha256()
 for x in leaves:

@@ -153,7 +153,7 @@ def _final_params(store):
     out = {}
     for path in sorted(runner.checkpoint_dir_for(store).glob("*.pkl")):
         ck = checkpoint.read(path)
-        leaves = [ck["sac_state"], ck["ens_state"]]
+        leaves = [ck["learner_state"], ck["ens_state"]]
         import jax
         out[path.stem] = (ck["step"], [hashlib.sha256(memoryview(x)).hexdigest()
                                        for x in jax.tree.leaves(leaves)])
