@@ -45,8 +45,8 @@ for x in leaves:
     h.update(x.dtype.str.encode() + str(x.shape).encode() + x.tobytes())
 # Negative control: one SAC update compiled with plain jax.jit in this process.
 from pets.replay import Batch
-from pets.train import _agents
-sac = _agents(cfg.sac, None, None, 4, 1)[0]
+from pets import sac as sac_module
+sac = sac_module.make(cfg, 4, 1)
 st = sac.init(jax.random.PRNGKey(0))
 b = Batch(*(np.full(s, 0.5, np.float32) for s in [(1, 8, 4), (1, 8, 1), (1, 8), (1, 8, 4), (1, 8)]))
 plain = jax.tree.leaves(jax.jit(sac._update)(st, b)[0])
