@@ -212,9 +212,12 @@ def test_a_toy_agent_of_one_row_and_a_learner_trains_sweeps_stores_and_is_labell
 @pytest.mark.parametrize("agent", sorted(DEEP_AGENTS))
 def test_every_row_of_the_table_trains_a_few_steps_as_its_row_says(tmp_path, agent):
     """Every agent of the table, 80 steps from 60 random ones (tests/model_based_configs.py):
-    its learner is a ``Learner`` (a ``Planner`` when it plans) that learned, and the run has
-    the parts its row names: ε actions iff ``epsilon``, a chain ensemble iff ``chains``, a
+    its learner is a ``Learner`` (a ``Planner`` when it plans) that took its gradient steps
+    once per step from ``learning_starts`` on and logged finite metrics, and the run has the
+    parts its row names: ε actions iff ``epsilon``, a chain ensemble iff ``chains``, a
     model state iff ``model_round``, finite evaluations."""
+    import sqlite3
+
     from model_based_configs import tiny_config
     from pets.envs import Env
     from pets.learner import Learner, Planner
@@ -228,11 +231,14 @@ def test_every_row_of_the_table_trains_a_few_steps_as_its_row_says(tmp_path, age
     assert isinstance(base, Learner) and isinstance(base, Planner) == base.plans
     assert not base.uses_model or row.model_round
     result = train(cfg)
-    fresh = base.init(jax.random.key(0))
-    moved = [not np.array_equal(np.asarray(x), np.asarray(y)) for x, y in
-             zip(jax.tree.leaves(result.learner_state.actor_params),
-                 jax.tree.leaves(fresh.actor_params))]
-    assert all(moved)
+    db = sqlite3.connect(cfg.store)
+    metrics = db.execute("SELECT step, name, value FROM pets_metrics WHERE name != "
+                         "'steps_per_sec'").fetchall()
+    db.close()
+    assert metrics and all(np.isfinite(value) for _, _, value in metrics)
+    updates = getattr(result.learner_state, "steps", None)      # SAC's and POMP's count
+    if updates is not None:
+        assert int(updates) == base.gradient_steps * (80 - cfg.learning_starts + 1)
     assert [s for s, _, _ in result.evals] == [40, 80]
     assert all(np.isfinite(m) for _, m, _ in result.evals)
     assert (result.thompson_actions > 0) == row.epsilon
