@@ -37,7 +37,7 @@ rows = db.execute("SELECT step, mean_return, std_return, returns_json FROM pets_
                   "ORDER BY step").fetchall()
 rows += db.execute("SELECT step, name, value FROM pets_metrics WHERE name != 'steps_per_sec' "
                    "ORDER BY step, name").fetchall()
-leaves = jax.tree.leaves((r.sac_state, r.langevin_state,
+leaves = jax.tree.leaves((r.learner_state, r.langevin_state,
                           None if r.model_state is None else r.model_state.dynamics))
 h = hashlib.sha256()
 for x in leaves:
@@ -45,8 +45,8 @@ for x in leaves:
     h.update(x.dtype.str.encode() + str(x.shape).encode() + x.tobytes())
 # Negative control: one SAC update compiled with plain jax.jit in this process.
 from pets.replay import Batch
-from pets.train import _agents
-sac = _agents(cfg.sac, None, None, 4, 1)[0]
+from pets import sac as sac_module
+sac = sac_module.make(cfg, 4, 1)
 st = sac.init(jax.random.PRNGKey(0))
 b = Batch(*(np.full(s, 0.5, np.float32) for s in [(1, 8, 4), (1, 8, 1), (1, 8), (1, 8, 4), (1, 8)]))
 plain = jax.tree.leaves(jax.jit(sac._update)(st, b)[0])
