@@ -220,22 +220,21 @@ def crossing_interval(alg: Setting, base: Setting, n: int = N_BOOTSTRAP,
     """A 95% CI of the crossing episode of ``alg``'s instance-mean curve under ``base``'s, and
     the fraction of replicates in which it never stays below.
 
-    Each replicate draws the instances with replacement (the same ones for both: they are
-    paired), then each agent's seeds within each drawn instance independently, and finds the
-    crossing on ``CROSSING_POINTS`` log-spaced episodes (so its resolution is about 3%). A
-    replicate that never crosses counts as K + 1, so a CI reaching K + 1 says the crossing
-    is not established."""
+    The two agents' curves are resampled together (``hierarchical_replicates`` of both side by
+    side): the same instances for both, since they are paired, and the same seed indices,
+    which pairs runs that are independent anyway. Each replicate's crossing is found on
+    ``CROSSING_POINTS`` log-spaced episodes (a resolution of about 3%); one that never
+    crosses counts as K + 1, so a CI reaching K + 1 says the crossing is not established.
+    Settings with different numbers of seeds get no CI (NaN)."""
     K = alg.n_episodes
     edges = np.unique(np.round(np.geomspace(1, K, CROSSING_POINTS)).astype(int))
     a, b = alg.at(edges), base.at(edges)                       # (instances, seeds, P)
-    rng = np.random.default_rng(seed)
-    n_inst = a.shape[0]
-    inst = rng.integers(0, n_inst, (n, n_inst))
-    seeds_a = rng.integers(0, a.shape[1], (n, n_inst, a.shape[1]))
-    seeds_b = rng.integers(0, b.shape[1], (n, n_inst, b.shape[1]))
-    curve_a = a[inst[..., None], seeds_a].mean(axis=(1, 2))    # (n, P)
-    curve_b = b[inst[..., None], seeds_b].mean(axis=(1, 2))
-    crossings = np.array([_grid_crossing(edges, ca, cb, K) for ca, cb in zip(curve_a, curve_b)])
+    if a.shape != b.shape:
+        return (float("nan"), float("nan")), float("nan")
+    both = hierarchical_replicates(np.concatenate([a, b], axis=-1), n,
+                                   np.random.default_rng(seed))
+    P = len(edges)
+    crossings = np.array([_grid_crossing(edges, r[:P], r[P:], K) for r in both])
     ci = (float(np.quantile(crossings, 0.025)), float(np.quantile(crossings, 0.975)))
     return ci, float(np.mean(crossings > K))
 
