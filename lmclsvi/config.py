@@ -19,6 +19,9 @@ from lab.validation import ConfigError  # lmclsvi.ConfigError, the one class
 
 MODES = ("theory", "tuned")
 LMC_SAMPLERS = ("exact-law", "chain", "posterior")
+# The samplers that run J steps of Eq. 11 from a warm start with a step size (the posterior
+# draw has neither, so eta_k, J_k and the stability limit do not apply to it).
+STEP_SAMPLERS = ("exact-law", "chain")
 # Fields that theory mode sets itself (the paper's constants).
 THEORY_FIXED = ("regularization", "lmc_step_size", "lmc_steps", "inverse_temperature",
                 "ascent_steps", "ascent_step_size")

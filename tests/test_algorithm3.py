@@ -26,7 +26,7 @@ def quick(agent="lmc-lsvi", **kw):
     return lmclsvi.AgentConfig(**{**base, **kw})
 
 
-SAMPLERS = lmclsvi.config.LMC_SAMPLERS
+SAMPLERS = lmclsvi.config.STEP_SAMPLERS        # the posterior draw: test_agent_bandit_ts.py
 
 
 @pytest.mark.parametrize("agent,sampler", [("lmc-lsvi", "exact-law"), ("lmc-lsvi", "chain"),

@@ -36,6 +36,8 @@ def test_optimal_values_agree_with_dense_grid(family, m, extra):
     kwargs.update(n_states=5) if family == "chain" else kwargs.update(n_states=6, feature_dim=6)
     if family == "pl-curved":
         kwargs.update(feature_dim=7)           # 3m + 1 <= d
+    if family == "pl-rotated":
+        kwargs.update(feature_dim=3 * m + 2)   # 3m + 2 <= d
     if family == "lower-bound":
         kwargs.update(n_states=2, feature_dim=2 * m + 1, **default_params(family))
     mdp = sm.make(family, seed=11, **kwargs)
@@ -138,7 +140,10 @@ def test_same_seed_same_mdp_bit_for_bit_and_seeds_differ():
         assert np.array_equal(a.features(x, act), b.features(x, act))
         assert np.array_equal(sm.optimal_values(a).V, sm.optimal_values(b).V)
         if family != "chain":                      # the chain is deterministic by design
-            assert not np.array_equal(a.mu, sm.make(family, seed=4, **params).mu)
+            # pl-rotated's mu can coincide across seeds (at rho = 1 it depends only on which
+            # of b, c is the lean coordinate), so the instance's theta is compared too
+            c = sm.make(family, seed=4, **params)
+            assert not (np.array_equal(a.mu, c.mu) and np.array_equal(a.theta, c.theta))
 
 
 # -- validate: negative controls ------------------------------------------------------------
