@@ -11,7 +11,9 @@ from hypothesis import strategies as st
 
 from ..core import InvalidMDPError
 from ..derived_map import FamilyDefect
-from .points import Finding, _fmt, lipschitz_point, max_point, pl_point, valid_point
+from .points import (Finding, _fmt, design_actions, hessian_norms, lipschitz_limit,
+                     lipschitz_point, max_point, max_scores, pl_point, pl_scores, valid_point,
+                     valid_scores)
 from .search import DEFAULT_EXAMPLES, SearchResult, search
 from .strategies import _frozen, _instance, _plan, actions, family_parameters, states
 
@@ -25,10 +27,15 @@ def check_family(family: str, fixed: dict | None = None, *, max_examples: int = 
     """Property-test every claim of ``family`` on instances drawn over its parameter ranges.
 
     ``fixed``: parameters to hold (value or strategy). Budget per claim: ``max_examples``, or
-    ``seconds`` (``search``). The PL claim is tested at the optimal weights w*_h (where the
-    theory uses it) and only for families that claim PL; the others at w*_h or uniform w.
-    Returns one ``SearchResult`` per claim of ``claims`` (a subset of ``CLAIMS``, in that
-    order); the PL one has ``error`` 'no PL claim' when none is made.
+    ``seconds`` (``search``). Each example draws an instance, a weight and a point, and scores
+    a scrambled-Sobol design of actions at every state (the comment above ``_ClaimDraws``) before the
+    local optimisers refine the worst pairs. The PL claim is tested wherever
+    ``pl_constant(w)`` makes one (mu > 0): at w*_h, at w*_h + sigma xi on the scale of the
+    LMC posterior spread and beyond (``SIGMA_RANGE``), and at uniform w in [-H, H]^d; the other
+    claims at w*_h or uniform w. Returns one ``SearchResult`` per claim of ``claims`` (a subset
+    of ``CLAIMS``, in that order); the PL one has ``error`` 'no PL claim' when none is made,
+    and a claim no example could test has ``error`` 'not checked, because ...'. A broken
+    family (``FamilyDefect``, e.g. a NaN or negative constant) is raised, not reported.
     """
     fixed = dict(fixed or {})
     draws = _ClaimDraws(family, family_parameters(family, caps, **fixed))
@@ -39,21 +46,36 @@ def check_family(family: str, fixed: dict | None = None, *, max_examples: int = 
         if claim == "pl" and not _claims_pl(family, fixed):
             results.append(SearchResult("pl", 0, 0.0, None, None, "no PL claim"))
             continue
-        if results and results[0].violation is not None \
-                and results[0].violation.where == "making the instance":
-            results.append(SearchResult(claim, 0, 0.0, None, None,
-                                        "not checked: the family cannot make an instance"))
-            continue
         if progress is not None:
             progress(claim)
-        results.append(search(claim, getattr(draws, claim), max_examples=max_examples,
-                              seconds=seconds, seed=seed))
+        result = search(claim, getattr(draws, claim), max_examples=max_examples,
+                        seconds=seconds, seed=seed)
+        if result.error is None and result.violation is None and result.checked == 0:
+            why = ("pl_constant(w) was 0 at every state of every drawn instance and weight"
+                   if claim == "pl" else "no drawn example could be evaluated")
+            result = result._replace(error=f"not checked, because {why}")
+        results.append(result)
     return results
+
+
+# The design: DESIGN_POINTS scrambled-Sobol actions at every state of the instance (at most
+# DESIGN_STATES of them) are scored in one batched call; the REFINE worst pairs, and the point
+# Hypothesis drew, are refined by the local optimisers of ``points``; the worst is the finding.
+DESIGN_POINTS = 64
+DESIGN_STATES = 64
+REFINE = 3
+# PL weights around w*_h: w*_h + sigma xi, xi ~ N(0, I_d), sigma log-uniform on this range. The
+# LMC posterior of Algorithm 3 has covariance (2 beta Lambda)^-1 with Lambda >= I: sigma =
+# 1 / sqrt(2 beta) is about 0.22 at the tuned beta = 10 before any data, smaller later, larger
+# under the theory beta_K; the range covers both and goes beyond.
+SIGMA_RANGE = (1e-3, 3.0)
+COVERS = ("w*_h", "w*_h + sigma xi", "uniform")
 
 
 class _ClaimDraws:
     """One evaluator per claim (``valid``, ``maximum``, ``lipschitz``, ``pl``): each draws an
-    instance of ``family`` from ``params``, then a point, and returns its ``Finding``."""
+    instance of ``family`` from ``params``, a weight, a point and a design seed, and returns
+    the worst ``Finding`` over the design and the point (module comment above)."""
 
     def __init__(self, family: str, params: st.SearchStrategy):
         self.family, self.params = family, params
@@ -72,15 +94,48 @@ class _ClaimDraws:
         return mdp, key, f"{self.family}({shown or 'defaults'}) seed {seed_}"
 
     @staticmethod
-    def draw_weight(data, mdp, key, optimal_only=False):
+    def draw_weight(data, mdp, key, around_optimum=False):
+        """(plan, h, w, text, cover): w*_h, uniform in [-H, H]^d, or (``around_optimum``, for
+        PL) w*_h + sigma xi with sigma log-uniform on SIGMA_RANGE."""
         plan = _plan(*key)
         h = data.draw(st.integers(0, mdp.horizon - 1), label="h")
-        if optimal_only or data.draw(st.booleans(), label="uniform w"):
-            return plan, h, plan.Q_weights[h], f"w = w*_{h}"
         H, d = mdp.horizon, mdp.feature_dim
-        w = np.array(data.draw(st.lists(st.floats(-H, H, allow_nan=False), min_size=d,
-                                        max_size=d), label="w"))
-        return plan, h, w, f"w = {_fmt(w)}"
+        kind = data.draw(st.sampled_from(COVERS if around_optimum else COVERS[::2]),
+                         label="weight kind")
+        if kind == COVERS[0]:
+            return plan, h, plan.Q_weights[h], f"w = w*_{h}", kind
+        if kind == COVERS[2]:
+            w = np.array(data.draw(st.lists(st.floats(-H, H, allow_nan=False), min_size=d,
+                                            max_size=d), label="w"))
+            return plan, h, w, f"w = {_fmt(w)}", kind
+        lo, hi = np.log10(SIGMA_RANGE)
+        sigma = 10.0 ** data.draw(st.floats(lo, hi), label="log10 sigma")
+        xi_seed = data.draw(st.integers(0, 2**32 - 1), label="xi seed")
+        xi = np.random.default_rng(xi_seed).standard_normal(d)
+        w = plan.Q_weights[h] + sigma * xi
+        return plan, h, w, f"w = w*_{h} + {sigma:.3g} xi = {_fmt(w)}", kind
+
+    @staticmethod
+    def draw_design(data, mdp, x_drawn: int, a_drawn: np.ndarray, states=None):
+        """(x (n,), a (n, m)): the drawn pair first, then DESIGN_POINTS Sobol actions at each
+        of ``states`` (default every state; at most DESIGN_STATES of them, the drawn one
+        included)."""
+        seed = data.draw(st.integers(0, 2**32 - 1), label="design seed")
+        rng = np.random.default_rng(seed)
+        states = np.arange(mdp.n_states) if states is None else np.asarray(states)
+        if len(states) > DESIGN_STATES:
+            others = rng.choice(states[states != x_drawn], DESIGN_STATES - 1, replace=False)
+            states = np.concatenate([[x_drawn], others])
+        design = design_actions(mdp.action_dim, DESIGN_POINTS, seed)
+        x = np.concatenate([[x_drawn], np.repeat(states, DESIGN_POINTS)])
+        a = np.concatenate([a_drawn[None], np.tile(design, (len(states), 1))])
+        return x, a
+
+    @staticmethod
+    def starts(scores: np.ndarray, x: np.ndarray, a: np.ndarray, k: int = REFINE):
+        """The drawn pair and the ``k`` worst others, as [(x, a)], worst first after the drawn."""
+        order = 1 + np.argsort(-np.nan_to_num(scores[1:], nan=np.inf), kind="stable")[:k]
+        return [(int(x[0]), a[0])] + [(int(x[i]), a[i]) for i in order]
 
     def valid(self, data):
         mdp, key, name = self.draw_instance(data)
@@ -89,36 +144,81 @@ class _ClaimDraws:
             validate(mdp)
         except InvalidMDPError as err:
             return Finding(True, math.inf, name, f"validate: {err}")
-        x, a = data.draw(states(mdp), label="x"), data.draw(actions(mdp), label="a")
-        f = valid_point(mdp, x, a)
-        return f._replace(where=f"{name}, x={x}, {f.where}")
+        x0, a0 = data.draw(states(mdp), label="x"), data.draw(actions(mdp), label="a")
+        x, a = self.draw_design(data, mdp, x0, a0)
+        i = int(np.argmax(valid_scores(mdp, x, a)))
+        f = valid_point(mdp, int(x[i]), a[i])
+        return f._replace(where=f"{name}, x={x[i]}, {f.where}")
 
     def maximum(self, data):
         mdp, key, name = self.draw_instance(data)
-        _, _, w, wtext = self.draw_weight(data, mdp, key)
-        x, a = data.draw(states(mdp), label="x"), data.draw(actions(mdp), label="a")
-        best = mdp.feature_map.maximize(w, states=np.array([x]))
-        _, f = max_point(mdp, x, w, best, a)
-        return f._replace(where=f"{name}, {wtext}, x={x}, {f.where}")
+        _, _, w, wtext, cover = self.draw_weight(data, mdp, key)
+        x0, a0 = data.draw(states(mdp), label="x"), data.draw(actions(mdp), label="a")
+        best = mdp.feature_map.maximize(w)
+        x, a = self.draw_design(data, mdp, x0, a0)
+        worst = None
+        for xi, ai in self.starts(max_scores(mdp, w, best.values, best.error, x, a), x, a):
+            one = type(best)(best.actions[xi:xi + 1], best.values[xi:xi + 1],
+                             best.error[xi:xi + 1])
+            _, f = max_point(mdp, xi, w, one, ai)
+            f = f._replace(where=f"{name}, {wtext}, x={xi}, {f.where}", cover=cover)
+            worst = f if worst is None or f.ratio > worst.ratio else worst
+        return worst
 
     def lipschitz(self, data):
         mdp, key, name = self.draw_instance(data)
-        _, _, w, wtext = self.draw_weight(data, mdp, key)
-        x = data.draw(states(mdp), label="x")
-        a, b = data.draw(actions(mdp), label="a"), data.draw(actions(mdp), label="b")
-        L = float(np.asarray(mdp.feature_map.lipschitz_bound(w, x=np.array([x])))[0])
-        _, f = lipschitz_point(mdp, x, w, L, a, b)
-        return f._replace(where=f"{name}, {wtext}, x={x}, {f.where}")
+        _, _, w, wtext, cover = self.draw_weight(data, mdp, key)
+        x0 = data.draw(states(mdp), label="x")
+        a0, b0 = data.draw(actions(mdp), label="a"), data.draw(actions(mdp), label="b")
+        L = claimed_constant(mdp, "lipschitz", mdp.feature_map.lipschitz_bound(w), w)
+        x, a = self.draw_design(data, mdp, x0, a0)
+        scores = hessian_norms(mdp, w, x, a) / lipschitz_limit(L[x])
+        worst = None
+        for n, (xi, ai) in enumerate(self.starts(scores, x, a, k=2)):
+            # the drawn pair keeps its own segment starts; a design pair starts at its point
+            _, f = lipschitz_point(mdp, xi, w, float(L[xi]), ai, b0 if n == 0 else ai + 1e-3,
+                                   start=None if n == 0 else ai)
+            f = f._replace(where=f"{name}, {wtext}, x={xi}, {f.where}", cover=cover)
+            worst = f if worst is None or f.ratio > worst.ratio else worst
+        return worst
 
     def pl(self, data):
         mdp, key, name = self.draw_instance(data)
         if not mdp.feature_map.claims_pl:
             hypothesis.reject()
-        plan, h, w, wtext = self.draw_weight(data, mdp, key, optimal_only=True)
-        x, a = data.draw(states(mdp), label="x"), data.draw(actions(mdp), label="a")
-        mu = float(np.asarray(mdp.feature_map.pl_constant(w, x=np.array([x])))[0])
-        _, f = pl_point(mdp, x, w, mu, float(plan.V[h, x]), a)
-        return f._replace(where=f"{name}, {wtext}, x={x}, {f.where}")
+        plan, h, w, wtext, cover = self.draw_weight(data, mdp, key, around_optimum=True)
+        mu = claimed_constant(mdp, "pl", mdp.feature_map.pl_constant(w), w)
+        x0, a0 = data.draw(states(mdp), label="x"), data.draw(actions(mdp), label="a")
+        claimed = np.flatnonzero(mu > 0)
+        if claimed.size == 0:                      # pl_constant(w) makes no claim at this w
+            return Finding(False, 0.0, f"{name}, {wtext}", "mu = 0 at every state",
+                           checked=False, cover=cover)
+        if mu[x0] == 0:
+            x0 = int(claimed[0])
+        q_star = plan.V[h] if cover == COVERS[0] else mdp.feature_map.maximize(w).values
+        x, a = self.draw_design(data, mdp, x0, a0, states=claimed)
+        worst = None
+        for xi, ai in self.starts(pl_scores(mdp, w, mu, q_star, x, a), x, a):
+            _, f = pl_point(mdp, xi, w, float(mu[xi]), float(q_star[xi]), ai)
+            f = f._replace(where=f"{name}, {wtext}, x={xi}, {f.where}", cover=cover)
+            worst = f if worst is None or f.ratio > worst.ratio else worst
+        return worst
+
+
+def claimed_constant(mdp, what: str, value, w) -> np.ndarray:
+    """A claimed constant at ``w`` as (S,) finite numbers >= 0, or a ``FamilyDefect`` naming
+    the family, the claim and the weight (a claim that is NaN or negative cannot be checked)."""
+    try:
+        out = np.broadcast_to(np.asarray(value, dtype=np.float64), (mdp.n_states,))
+    except (TypeError, ValueError):
+        out = None
+    if out is None or not np.all(np.isfinite(out)) or np.any(out < 0):
+        shown = np.array2string(np.asarray(value, dtype=object).ravel()[:4], separator=", ")
+        field = "pl_constant (the family's pl)" if what == "pl" else \
+            "lipschitz_bound (the family's lipschitz)"
+        raise FamilyDefect(f"family {mdp.family!r}: {field} must give {mdp.n_states} finite "
+                           f"numbers >= 0, got {shown} at w = {_fmt(w)}")
+    return out
 
 
 def _claims_pl(family: str, fixed: dict) -> bool:
