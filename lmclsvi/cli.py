@@ -22,53 +22,78 @@ from synthetic_mdps.summary import format_rows, summarize
 from lab import validation as v
 from lab.validation import NONE_WORDS, HelpFormatter, UsageError, add_options, option_values
 
-# ``lmclsvi run``: family parameters carry this prefix (``--mdp-n-states 10``), so they can
-# never collide with an AgentConfig field (``--lmc-steps 20``).
+# Family parameters are written with this prefix in every command (``--mdp-n-states 10``), so
+# they can never collide with an AgentConfig field of ``lmclsvi run`` (``--lmc-steps 20``).
+# The bare form (``--n-states 10``) is accepted as an alias, with a one-line hint.
 MDP_PREFIX = "mdp-"
 # The fields that ``run`` sets itself rather than through a generated option.
 _RUN_OWN_FIELDS = ("agent",)
 
 
-def _family_overrides(extra: list[str], prefix: str = "") -> dict[str, str]:
-    """``['--n-states', '10', '--bandwidth=0.2']`` -> ``{'n_states': '10', 'bandwidth': '0.2'}``.
+def _family_overrides(extra: list[str], prefix: str = MDP_PREFIX) -> dict[str, str]:
+    """``['--mdp-n-states', '10', '--bandwidth=0.2']`` -> ``{'n_states': '10', 'bandwidth': '0.2'}``.
 
-    With ``prefix="mdp-"`` every option must be ``--mdp-NAME`` (``lmclsvi run``); anything
-    else is an unknown option.
+    ``--mdp-NAME`` is the form; ``--NAME`` is an alias and prints one hint line on stderr.
     """
-    params, i = {}, 0
+    params, i = _Overrides(), 0
     while i < len(extra):
         token = extra[i]
         if not token.startswith("--") or token == "--":
             raise UsageError(f"unexpected argument {token!r}; family parameters look like "
                              f"--{prefix}name value")
         key, eq, value = token[2:].partition("=")
-        if not key.startswith(prefix):
-            raise UsageError(f"unknown option --{key}; agent settings are listed by --help, "
-                             f"family parameters look like --{prefix}name value")
         if not eq:
             if i + 1 >= len(extra):
                 raise UsageError(f"parameter --{key} needs a value")
             i, value = i + 1, extra[i + 1]
-        params[key[len(prefix):].replace("-", "_")] = value
+        if key.startswith(prefix):
+            key = key[len(prefix):]
+        else:
+            params.aliases.append(key.replace("-", "_"))
+        params[key.replace("-", "_")] = value
         i += 1
     return params
 
 
-def _coerce(name: str, params: dict[str, str], prefix: str = "") -> dict[str, float]:
+class _Overrides(dict):
+    """Family parameters by name; ``aliases``: those written without the prefix."""
+
+    def __init__(self):
+        super().__init__()
+        self.aliases: list[str] = []
+
+
+def _coerce(name: str, params: dict[str, str], prefix: str = MDP_PREFIX,
+            agent_options: bool = False) -> dict[str, float]:
+    """Family parameters as numbers, checked against ``name``'s; ``agent_options``: the command
+    (``run``) also has agent options, so a bare unknown ``--NAME`` is an unknown option."""
     spec = sm.family_params(name)
     out = {}
+    aliases = getattr(params, "aliases", [])
+    for key in aliases:
+        if agent_options and key not in spec and key not in sm.COMMON_OPTIONS:
+            raise UsageError(f"unknown option --{key.replace('_', '-')}; agent settings are "
+                             f"listed by --help, family parameters look like --{prefix}name "
+                             f"value")
     for key, raw in params.items():
         if key in sm.COMMON_OPTIONS:            # every family's options (a reward_noise spec)
             out[key] = raw
             continue
         if key not in spec:
-            raise UsageError(f"unknown parameter --{prefix}{key.replace('_', '-')} for family "
+            written = "" if key in aliases else prefix
+            raise UsageError(f"unknown parameter --{written}{key.replace('_', '-')} for family "
                              f"{name!r}; allowed: "
                              f"{', '.join('--' + prefix + k.replace('_', '-') for k in [*spec, *sm.COMMON_OPTIONS])}")
         try:
             out[key] = int(raw) if raw.lstrip("+-").isdigit() else float(raw)
         except ValueError:
             raise UsageError(f"{name}: {spec[key].describe_range(key)}, got {raw!r}") from None
+    if aliases:
+        # checked first, so that bad input stays one line on stderr (the hint is not printed)
+        resolve_params(name, spec, {k: x for k, x in out.items() if k not in sm.COMMON_OPTIONS})
+        bare = aliases[0].replace("_", "-")
+        print(f"hint: family parameters are written --{prefix}NAME (--{prefix}{bare}); "
+              f"--{bare} is accepted as an alias", file=sys.stderr)
     return out
 
 
@@ -83,11 +108,11 @@ def cmd_mdp_list(args, extra) -> int:
         for key, p in sm.family_params(name).items():
             default = ("required" if p.required else "default derived" if callable(p.default)
                        else f"default {p.default:g}")
-            print(f"    --{key.replace('_', '-'):<24} [{p.low:g}, {p.high:g}{')' if p.high_open else ']'}"
+            print(f"    --{MDP_PREFIX}{key.replace('_', '-'):<20} [{p.low:g}, {p.high:g}{')' if p.high_open else ']'}"
                   f" {default}: {p.doc}")
     print("every family also takes")
     for key, (default, doc) in sm.COMMON_OPTIONS.items():
-        print(f"    --{key.replace('_', '-'):<24} default {default}: {doc}")
+        print(f"    --{MDP_PREFIX}{key.replace('_', '-'):<20} default {default}: {doc}")
     for line in sm.plugin_errors():
         print(f"warning: {line}", file=sys.stderr)
     return 0
@@ -228,7 +253,7 @@ def cmd_run(args, extra) -> int:
     from . import compare
     from .config import AgentConfig
     settings = RunSettings(**option_values(args, args.run_fields))
-    params = _coerce(settings.family, _family_overrides(extra, MDP_PREFIX), MDP_PREFIX)
+    params = _coerce(settings.family, _family_overrides(extra), agent_options=True)
     fields = option_values(args, args.agent_fields)
     configs = [AgentConfig(agent=name, **fields) for name in _agent_names(args.agent)]
     mdp = sm.make(settings.family, seed=settings.mdp_seed, **params)
@@ -253,7 +278,7 @@ def register_mdp(sub) -> None:
         "describe", help="plan one instance exactly and summarise it",
         description="Plan one instance exactly and print its sizes, V*_1, gap_bound and the "
                     "measured and analytic PL / Lipschitz constants. Family parameters are "
-                    "given as --name value (see `lmclsvi mdp list`).")
+                    "given as --mdp-NAME VALUE (see `lmclsvi mdp list`; --NAME is an alias).")
     describe.add_argument("name", help=f"family: one of {', '.join(sm.FAMILIES)}")
     describe.add_argument("--seed", type=int, default=0, help="instance seed (default 0)")
     describe.set_defaults(run=cmd_mdp_describe)
@@ -262,7 +287,8 @@ def register_mdp(sub) -> None:
         description="Search, with Hypothesis and a local optimiser, for a counterexample to "
                     "each claim of the family (validity, the certified maximum, the "
                     "gradient-Lipschitz L, and PL where claimed) on instances drawn over its "
-                    "parameter ranges; --NAME VALUE holds a parameter. One verdict line per "
+                    "parameter ranges; --mdp-NAME VALUE holds a parameter (--NAME is an "
+                    "alias). One verdict line per "
                     "claim. Exit 1 when a claim is violated, 0 when none is found, 2 on bad "
                     "input. Needs hypothesis (the dev extra).")
     check.add_argument("name", help=f"family: one of {', '.join(sm.FAMILIES)}")
@@ -277,7 +303,8 @@ def register_mdp(sub) -> None:
 
 _RUN_EPILOG = """family parameters:
   --mdp-NAME VALUE      any parameter of the chosen family, e.g. --mdp-n-states 10
-                        --mdp-horizon 5 (the list, ranges and defaults: `lmclsvi mdp list`)
+                        --mdp-horizon 5 (the list, ranges and defaults: `lmclsvi mdp list`;
+                        the same form as `lmclsvi mdp describe / check`; --NAME is an alias)
 
 output:
   A table with, per agent, the final cumulative (exact expected) regret, mean ± std over

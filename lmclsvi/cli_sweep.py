@@ -43,7 +43,8 @@ def register_sweep(sub) -> None:
                     "Presets: smoke (<1 min), demo, quick (<10 min on 2 cores), paper (the full "
                     "study; its projected cost is printed first), testbed (the regret study on "
                     "noisy far-optimum instances, 20-40 min on 2 cores) and testbed-smoke. The sweep-file format is in "
-                    "the README and in lmclsvi/sweepfile.py.")
+                    "docs/theory.md (\"Sweeps, the results store, ...\") and in "
+                    "lmclsvi/sweepfile.py.")
     sweep.add_argument("sweep", help="a preset name (lmclsvi.presets.PRESETS: smoke, demo, quick, "
                                      "paper, testbed, ...) or a .toml file")
     sweep_fields = add_options(sweep, SweepSettings, title="where and how")

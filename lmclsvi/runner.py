@@ -82,6 +82,15 @@ class RunResult:
     def n_episodes(self) -> int:
         return self.regret.shape[1]
 
+    def __repr__(self) -> str:
+        # One line: the arrays (regret, diagnostics, policies) would print thousands of lines.
+        final = self.cumulative_regret[:, -1] if self.regret.size else np.zeros(0)
+        spread = f"{final.mean():.4g} +- {final.std():.2g}" if final.size else "none"
+        return (f"RunResult(agent={self.config.agent!r}, mode={self.config.mode!r}, "
+                f"seeds={len(self.seeds)}, episodes={self.n_episodes}, H={self.horizon}, "
+                f"d={self.feature_dim}, final cumulative regret {spread} over seeds, "
+                f"{self.seconds:.1f} s)")
+
     def bound_scale(self) -> np.ndarray:
         """d^{3/2} H^{3/2} sqrt(T) at T = k H, k = 1..K: (K,) (Theorem C.10 without constants)."""
         T = self.horizon * np.arange(1, self.n_episodes + 1)

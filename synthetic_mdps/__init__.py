@@ -7,8 +7,9 @@
     V = sm.policy_values(mdp, plan.actions)
     sm.policy_regret(mdp, lambda h, x: plan.actions[h, x])   # exact regret of any (h, x) -> a
 
-As Gymnasium environments: ``import synthetic_mdps.gym_env`` (needs gymnasium; this package
-does not import it), then ``gymnasium.make("synthetic_mdps/pl-bump-v0", **family_params)``.
+As Gymnasium environments: ``gymnasium.make("synthetic_mdps/pl-bump-v0", **family_params)``
+after ``import synthetic_mdps`` (which registers the ids when gymnasium is installed; the core
+package does not need it).
 
 Families (``sm.FAMILIES``): ``pl-bump`` (PL with analytic mu and L), ``multimodal`` (several
 local maxima; PL fails), ``chain`` (hard exploration), ``random`` (random linear MDP),
@@ -45,3 +46,12 @@ def __getattr__(attr: str):
     if attr == "FAMILIES":
         return families()
     raise AttributeError(f"module {__name__!r} has no attribute {attr!r}")
+
+
+# The Gymnasium ids (synthetic_mdps/<family>-v0) exist after `import synthetic_mdps` wherever
+# gymnasium is installed; without it only synthetic_mdps.gym_env says what to install.
+try:
+    from . import gym_env as _gym_env  # noqa: F401,E402
+except ImportError as _err:
+    if "needs gymnasium" not in str(_err):
+        raise

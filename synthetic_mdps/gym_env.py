@@ -1,15 +1,16 @@
 """The synthetic linear MDPs as Gymnasium environments, so agents from any library can run on them.
 
     import gymnasium as gym
-    import synthetic_mdps.gym_env                        # registers one id per family
+    import synthetic_mdps                                # registers one id per family
     env = gym.make("synthetic_mdps/pl-bump-v0", n_states=10, horizon=5, mdp_seed=3)
     obs, info = env.reset(seed=0)                        # obs: state index; info["h"] == 0
     obs, r, terminated, truncated, info = env.step(env.action_space.sample())
 
-or, without the import, ``gym.make("synthetic_mdps.gym_env:synthetic_mdps/pl-bump-v0")``
-(Gymnasium imports the module before the look-up). ``synthetic_mdps`` itself never imports this
-module, so the core package needs no Gymnasium (``pip install gymnasium`` or the ``dev`` extra
-for this one); Gymnasium 1.x has no plugin entry points, hence the explicit import.
+or, without any import, ``gym.make("synthetic_mdps.gym_env:synthetic_mdps/pl-bump-v0")``
+(Gymnasium imports the module before the look-up). ``import synthetic_mdps`` imports this
+module when Gymnasium is installed (Gymnasium 1.x has no plugin entry points, so the ids exist
+only once something imports it); without Gymnasium the core package works as before and only
+this module says what to install (``pip install gymnasium`` or the ``dev`` extra).
 
 Ids: ``synthetic_mdps/<family>-v0`` for every family in ``synthetic_mdps.FAMILIES``. Keyword
 arguments: the family's parameters (``lmclsvi mdp list``; unknown or out-of-range ones raise
@@ -39,6 +40,7 @@ regret (tested against Monte-Carlo returns of this env, with a negative control)
 
 from __future__ import annotations
 
+from importlib import metadata
 from typing import Any
 
 import numpy as np
@@ -114,12 +116,24 @@ class LinearMDPEnv(gym.Env):
         return self._obs(), reward, False, truncated, info
 
 
+def _family_names() -> tuple[str, ...]:
+    """Every family's name, without loading the plugins when they are not loaded yet (this
+    module is imported by ``import synthetic_mdps``, and plugins load on first look-up): the
+    built-ins and the names of the entry points. A plugin that then fails to load keeps its id;
+    ``gym.make`` of it raises ``make``'s one-line error."""
+    if registry._ENTRIES is not None:
+        return registry.families()
+    points = metadata.entry_points(group=registry.ENTRY_POINT_GROUP)
+    return (*registry.BUILTIN_NAMES,
+            *sorted({p.name for p in points} - set(registry.BUILTIN_NAMES)))
+
+
 def register_envs() -> tuple[str, ...]:
     """Register ``synthetic_mdps/<family>-v0`` for every family (idempotent); the ids.
 
     ``sm.register_family`` calls it again, so a family added later gets its id too."""
     ids = []
-    for family in registry.families():
+    for family in _family_names():
         ids.append(env_id(family))
         if ids[-1] not in gym.registry:
             gym.register(id=ids[-1], entry_point=f"{__name__}:LinearMDPEnv",

@@ -19,7 +19,15 @@ def test_mdp_list_names_every_family_and_its_ranges(capsys):
     assert code == 0
     for family in ("pl-bump", "multimodal", "chain", "random"):
         assert f"{family}\n" in out
-    assert "--n-states" in out and "[1, 100000]" in out
+    assert "--mdp-n-states" in out and "[1, 100000]" in out
+
+
+def test_family_parameters_take_one_form_and_the_bare_one_is_an_alias_with_a_hint(capsys):
+    code, out, err = run_cli(capsys, "mdp", "describe", "chain", "--mdp-n-states", "3")
+    assert code == 0 and "S=3" in out and err == ""
+    code, alias_out, err = run_cli(capsys, "mdp", "describe", "chain", "--n-states", "3")
+    assert code == 0 and alias_out == out
+    assert err.count("\n") == 1 and "--mdp-n-states" in err and "alias" in err
 
 
 def test_mdp_describe_prints_the_summary(capsys):

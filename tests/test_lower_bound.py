@@ -280,8 +280,9 @@ def test_command_line_refuses_a_missing_budget_before_any_work(capsys, tmp_path)
 def test_mdp_list_and_describe_show_the_parameters_with_ranges(capsys):
     assert main(["mdp", "list"]) == 0
     listing = capsys.readouterr().out.split("lower-bound\n", 1)[1]
-    for needle in ("--budget-episodes", "[1, 1e+09] required", "--gap-scale", "[0.01, 10]",
-                   "--base-probability", "[0.001, 0.5] default derived", "--feature-dim"):
+    for needle in ("--mdp-budget-episodes", "[1, 1e+09] required", "--mdp-gap-scale",
+                   "[0.01, 10]", "--mdp-base-probability", "[0.001, 0.5] default derived",
+                   "--mdp-feature-dim"):
         assert needle in listing
     assert main(["mdp", "describe", "lower-bound", "--budget-episodes", "2000",
                  "--feature-dim", "5", "--horizon", "5"]) == 0

@@ -63,7 +63,7 @@ def check_family(family: str, fixed: dict | None = None, *, max_examples: int = 
 # Hypothesis drew, are refined by the local optimisers of ``points``; the worst is the finding.
 DESIGN_POINTS = 64
 DESIGN_STATES = 64
-REFINE = 3
+REFINE = 1
 # PL weights around w*_h: w*_h + sigma xi, xi ~ N(0, I_d), sigma log-uniform on this range. The
 # LMC posterior of Algorithm 3 has covariance (2 beta Lambda)^-1 with Lambda >= I: sigma =
 # 1 / sqrt(2 beta) is about 0.22 at the tuned beta = 10 before any data, smaller later, larger

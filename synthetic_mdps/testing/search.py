@@ -26,7 +26,8 @@ class SearchResult(NamedTuple):
     largest ratio; violation: the minimal confirmed violation (after shrinking), or None;
     error: why the search could not run, or "not checked, because ..." (one line), or None;
     shrinks: examples evaluated while shrinking; checked: examples that made a claim to test
-    (up to the first violation); covers: ((kind of weight, examples), ...) of those.
+    (up to the first violation); covers: ((kind of weight, examples), ...) of those;
+    found_seconds: wall time until the first confirmed violation (None when none was found).
     """
 
     claim: str
@@ -38,6 +39,7 @@ class SearchResult(NamedTuple):
     shrinks: int = 0
     checked: int = 0
     covers: tuple = ()
+    found_seconds: float | None = None
 
 
 class _Violation(Exception):
@@ -120,7 +122,8 @@ def search(claim: str, evaluate: Callable, *, max_examples: int = DEFAULT_EXAMPL
     return SearchResult(claim, state["n"] if found is None else found,
                         time.perf_counter() - start, state["worst"], state["violation"],
                         state["error"], 0 if found is None else state["n"] - found,
-                        state["checked"], tuple(state["covers"].items()))
+                        state["checked"], tuple(state["covers"].items()),
+                        None if found is None else state["found"] - start)
 
 
 def _check_budget(max_examples, seconds) -> None:
