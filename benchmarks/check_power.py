@@ -42,7 +42,8 @@ FAMILIES = ("pl-bump", "multimodal", "chain", "random", "pl-quadratic", "pl-curv
 def failing_fraction(row: planted.Planted) -> float:
     """Where the claim of ``row`` fails: a fraction of the box (radial rows) or of the states
     (one-state rows), at one instance (seed 0, d = 4, H = 1), each state x at the weight
-    w = q(x) - p(x) (kappa > 0 there)."""
+    w = (q(x) - p(x)) / |q(x) - p(x)|^2 (kappa = 1 there; near the maximiser a violation is
+    within the slack 1e-9 (1 + |Q*|) and does not count)."""
     name = row.family.name
     m = row.family.params["action_dim"].high if "one-state" not in name else 1
     mdp = sm.make(name, seed=0, feature_dim=4, horizon=1, action_dim=m)
@@ -52,7 +53,7 @@ def failing_fraction(row: planted.Planted) -> float:
     grid = np.stack(np.meshgrid(*([axis] * m), indexing="ij"), -1).reshape(-1, m)
     fails = []
     for x in range(mdp.n_states):
-        w = fm.q[x] - fm.p[x]                   # kappa(x, w) = |q - p|^2 > 0 at this state
+        w = (fm.q[x] - fm.p[x]) / ((fm.q[x] - fm.p[x]) ** 2).sum()     # kappa(x, w) = 1
         xs = np.full(len(grid), x)
         if row.claim == "pl":
             fails.append(pl_scores(mdp, w, fm.pl_constant(w), fm.maximize(w).values, xs,

@@ -97,6 +97,13 @@ def _coerce(name: str, params: dict[str, str], prefix: str = MDP_PREFIX,
     return out
 
 
+def _unknown_family(name: str) -> UsageError:
+    """'unknown family', with the reason when a plugin of that name was skipped."""
+    skipped = [line for line in sm.plugin_errors() if f"family {name!r}" in line]
+    return UsageError(f"unknown family {name!r}; "
+                      + (skipped[0] if skipped else f"choose one of: {', '.join(sm.FAMILIES)}"))
+
+
 def cmd_mdp_list(args, extra) -> int:
     if extra:
         raise UsageError(f"unexpected argument {extra[0]!r}")
@@ -120,7 +127,7 @@ def cmd_mdp_list(args, extra) -> int:
 
 def cmd_mdp_describe(args, extra) -> int:
     if args.name not in sm.FAMILIES:
-        raise UsageError(f"unknown family {args.name!r}; choose one of: {', '.join(sm.FAMILIES)}")
+        raise _unknown_family(args.name)
     mdp = sm.make(args.name, seed=args.seed, **_coerce(args.name, _family_overrides(extra)))
     sm.validate(mdp)
     print(format_rows(summarize(mdp)))
@@ -128,12 +135,16 @@ def cmd_mdp_describe(args, extra) -> int:
 
 
 def _verdict_line(result, width: int) -> str:
-    if result.error is not None:
-        return f"  {result.claim:<{width}}  {'skipped' if result.examples == 0 else 'error'}: " \
-               f"{result.error}"
-    worst = f"worst ratio {result.worst.ratio:.6g}" if result.worst is not None else "no ratio"
     head = f"  {result.claim:<{width}}  "
-    counts = f"{result.examples} examples, {result.seconds:.1f} s"
+    if result.error is not None:
+        if result.error.startswith("not checked"):
+            return f"{head}{result.error} ({result.examples} examples, {result.seconds:.1f} s)"
+        return f"{head}{'skipped' if result.examples == 0 else 'error'}: {result.error}"
+    worst = f"worst ratio {result.worst.ratio:.6g}" if result.worst is not None else "no ratio"
+    covers = ", ".join(f"{kind} {n}" for kind, n in result.covers if n)
+    claimed = (f" ({result.checked} with a claim; w: {covers})"
+               if result.claim == "pl" else f" (w: {covers})") if covers else ""
+    counts = f"{result.examples} examples{claimed}, {result.seconds:.1f} s"
     if result.violation is None:
         return f"{head}holds     {counts}, {worst}"
     v = result.violation
@@ -144,7 +155,7 @@ def cmd_mdp_check(args, extra) -> int:
     """Exit 1 when a claim is violated, 0 when none is found, 2 on bad input."""
     import time
     if args.name not in sm.FAMILIES:
-        raise UsageError(f"unknown family {args.name!r}; choose one of: {', '.join(sm.FAMILIES)}")
+        raise _unknown_family(args.name)
     if args.examples is not None and args.seconds is not None:
         raise UsageError("give --examples or --seconds, not both")
     if args.examples is not None:

@@ -185,9 +185,13 @@ def _check_param(family: str, key, p) -> None:
     if not isinstance(p, Param):
         raise FamilyDefect(f"{where} must be a synthetic_mdps.Param with a declared range, "
                               f"got {p!r}")
+    # A size parameter out of order is most often a size_params tuple written in Param's order.
+    order = (" (synthetic_mdps.size_params takes (low, high, default) tuples, Param(default, "
+             "low, high, doc))" if key in SIZE_PARAMS else "")
     if not (_finite_number(p.low) and _finite_number(p.high) and p.low <= p.high):
         raise FamilyDefect(f"{where} has no declared range: low and high must be finite "
-                              f"numbers with low <= high, got [{p.low!r}, {p.high!r}]")
+                              f"numbers with low <= high, got [{p.low!r}, {p.high!r}]{order}")
     if not callable(p.default) and not (_finite_number(p.default)
                                          and p.low <= p.default <= p.high):
-        raise FamilyDefect(f"{where}: default {p.default!r} is not in [{p.low:g}, {p.high:g}]")
+        raise FamilyDefect(f"{where}: default {p.default!r} is not in [{p.low:g}, {p.high:g}]"
+                           f"{order}")

@@ -51,14 +51,30 @@ def family_parameters(family: str, caps: dict | None = None, **fixed) -> st.Sear
     return st.fixed_dictionaries(parts)
 
 
-@functools.lru_cache(maxsize=64)
 def _instance(family: str, params: tuple, seed: int) -> LinearMDP:
+    return _cached_instance(family, _definition(family), params, seed)
+
+
+def _plan(family: str, params: tuple, seed: int):
+    return _cached_plan(family, _definition(family), params, seed)
+
+
+def _definition(family: str):
+    """Which definition ``family`` names now (its builder, hashed by identity): a family
+    registered again under the same name (a test, a notebook) must not get the instances
+    cached for the old one."""
+    from ..registry import _family
+    return _family(family).build
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_instance(family: str, definition, params: tuple, seed: int) -> LinearMDP:
     return make(family, seed=seed, **{k: v for k, v in params if v is not None})
 
 
 @functools.lru_cache(maxsize=64)
-def _plan(family: str, params: tuple, seed: int):
-    return optimal_values(_instance(family, params, seed))
+def _cached_plan(family: str, definition, params: tuple, seed: int):
+    return optimal_values(_cached_instance(family, definition, params, seed))
 
 
 def _frozen(params: dict) -> tuple:
