@@ -53,7 +53,7 @@ def test_the_installed_example_families_are_listed_with_their_package(capsys):
     assert sm.family_source("bowl") == "package lmclsvi-example-families"
     assert main(["mdp", "list"]) == 0
     out = capsys.readouterr().out
-    assert "bowl  [from package lmclsvi-example-families]" in out and "--slope" in out
+    assert "bowl  [from package lmclsvi-example-families]" in out and "--mdp-slope" in out
 
 
 def test_builtin_instances_are_unchanged_and_plugins_seed_from_their_name():
@@ -116,7 +116,7 @@ def test_clashing_and_broken_plugins_are_skipped_in_one_line_each(monkeypatch):
 ])
 def test_a_broken_family_is_one_line_naming_it(registered, capsys, change, needle):
     name = registered(dataclasses.replace(ex.BOWL, name="broken-bowl", **change))
-    assert main(["mdp", "describe", name, "--n-states", "3"]) == 2
+    assert main(["mdp", "describe", name, "--mdp-n-states", "3"]) == 2
     err = _one_line_error(capsys)
     assert "'broken-bowl'" in err and needle in err
 
@@ -181,7 +181,7 @@ def test_measured_lipschitz_bounds_the_sampled_hessian(registered):
 # Every path: describe, run, theory mode, sweep + report, Gymnasium
 
 def test_describe_run_and_theory_mode_on_the_example(capsys):
-    assert main(["mdp", "describe", "bowl", "--n-states", "4"]) == 0
+    assert main(["mdp", "describe", "bowl", "--mdp-n-states", "4"]) == 0
     assert "analytic mu" in capsys.readouterr().out
     assert main(["run", "--family", "softmax-simplex", "--mdp-n-states", "3", "--mdp-horizon",
                  "2", "--agent", "lmc-lsvi,random", "--episodes", "6", "--seeds", "2",
@@ -242,8 +242,9 @@ def test_assert_properties_accept_true_claims_and_report_both_sides_of_false_one
 
 
 def test_a_reported_violation_is_a_real_one():
-    """The PL finding at a point is exactly 1/2 ||g||^2 vs mu (Q* - Q) in float64, and the
-    claim's own tight mu is not reported (bowl's PL ratio is 1 at every action)."""
+    """The PL finding at a point is exactly 1/2 ||g||^2 vs mu (Q* - Q) in float64 (its ratio
+    the claimed side over the other side plus the slack), and the claim's own tight mu is not
+    reported (bowl's PL ratio is 1 at every action)."""
     mdp = sm.make("bowl", seed=0, n_states=3, feature_dim=4, action_dim=2, horizon=2)
     fm, plan = mdp.feature_map, sm.optimal_values(mdp)
     w = plan.Q_weights[0]
@@ -254,14 +255,15 @@ def test_a_reported_violation_is_a_real_one():
                                 refine=False)
         q, g = fm.q_value(np.array([x]), a[None], w)[0], fm.q_gradient(np.array([x]), a[None], w)[0]
         assert f.violated == violated
+        slack = 1e-9 * (1 + abs(plan.V[0, x]))              # the scale-aware ratio
         assert f.ratio == pytest.approx(scale * fm.pl_constant(w)[x] * (plan.V[0, x] - q)
-                                        / (0.5 * g @ g), rel=1e-12)
+                                        / (0.5 * g @ g + slack), rel=1e-12)
 
 
 @pytest.mark.parametrize("family", registry.BUILTIN_NAMES)
 def test_mdp_check_finds_no_violation_in_a_builtin_family(family, capsys):
     # a required parameter (lower-bound's budget) is fixed, as a user must fix it
-    required = [f"--{k.replace('_', '-')}={v}" for k, v in default_params(family).items()]
+    required = [f"--mdp-{k.replace('_', '-')}={v}" for k, v in default_params(family).items()]
     assert main(["mdp", "check", family, "--examples", "4", *required]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[-1].startswith("0 violated")
@@ -275,6 +277,7 @@ def test_mdp_check_finds_no_violation_in_a_builtin_family(family, capsys):
 def test_mdp_check_bad_input_exits_2(capsys):
     for argv in (["mdp", "check", "nope"], ["mdp", "check", "bowl", "--examples", "0"],
                  ["mdp", "check", "bowl", "--seconds", "-1"],
+                 ["mdp", "check", "bowl", "--mdp-n-states", "0"],
                  ["mdp", "check", "bowl", "--n-states", "0"],
                  ["mdp", "check", "bowl", "--examples", "3", "--seconds", "1"]):
         assert main(argv) == 2

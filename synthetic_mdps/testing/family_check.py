@@ -11,11 +11,12 @@ from hypothesis import strategies as st
 
 from ..core import InvalidMDPError
 from ..derived_map import FamilyDefect
-from .points import (Finding, _fmt, design_actions, hessian_norms, lipschitz_limit,
+from .points import (Finding, _fmt, hessian_norms, lipschitz_limit,
                      lipschitz_point, max_point, max_scores, pl_point, pl_scores, valid_point,
                      valid_scores)
 from .search import DEFAULT_EXAMPLES, SearchResult, search
-from .strategies import _frozen, _instance, _plan, actions, family_parameters, states
+from .strategies import (_frozen, _instance, _plan, actions, draw_design, family_parameters,
+                         states, worst_starts)
 
 CLAIMS = ("valid", "maximum", "lipschitz", "pl")
 
@@ -28,7 +29,7 @@ def check_family(family: str, fixed: dict | None = None, *, max_examples: int = 
 
     ``fixed``: parameters to hold (value or strategy). Budget per claim: ``max_examples``, or
     ``seconds`` (``search``). Each example draws an instance, a weight and a point, and scores
-    a scrambled-Sobol design of actions at every state (the comment above ``_ClaimDraws``) before the
+    a scrambled-Sobol design of actions at every state (``strategies.draw_design``) before the
     local optimisers refine the worst pairs. The PL claim is tested wherever
     ``pl_constant(w)`` makes one (mu > 0): at w*_h, at w*_h + sigma xi on the scale of the
     LMC posterior spread and beyond (``SIGMA_RANGE``), and at uniform w in [-H, H]^d; the other
@@ -58,12 +59,6 @@ def check_family(family: str, fixed: dict | None = None, *, max_examples: int = 
     return results
 
 
-# The design: DESIGN_POINTS scrambled-Sobol actions at every state of the instance (at most
-# DESIGN_STATES of them) are scored in one batched call; the REFINE worst pairs, and the point
-# Hypothesis drew, are refined by the local optimisers of ``points``; the worst is the finding.
-DESIGN_POINTS = 64
-DESIGN_STATES = 64
-REFINE = 1
 # PL weights around w*_h: w*_h + sigma xi, xi ~ N(0, I_d), sigma log-uniform on this range. The
 # LMC posterior of Algorithm 3 has covariance (2 beta Lambda)^-1 with Lambda >= I: sigma =
 # 1 / sqrt(2 beta) is about 0.22 at the tuned beta = 10 before any data, smaller later, larger
@@ -74,8 +69,9 @@ COVERS = ("w*_h", "w*_h + sigma xi", "uniform")
 
 class _ClaimDraws:
     """One evaluator per claim (``valid``, ``maximum``, ``lipschitz``, ``pl``): each draws an
-    instance of ``family`` from ``params``, a weight, a point and a design seed, and returns
-    the worst ``Finding`` over the design and the point (module comment above)."""
+    instance of ``family`` from ``params``, a weight, a point and a design (``draw_design``),
+    and returns the worst ``Finding`` over the design and the point, each of the worst pairs
+    refined by the local optimisers of ``points``."""
 
     def __init__(self, family: str, params: st.SearchStrategy):
         self.family, self.params = family, params
@@ -115,28 +111,6 @@ class _ClaimDraws:
         w = plan.Q_weights[h] + sigma * xi
         return plan, h, w, f"w = w*_{h} + {sigma:.3g} xi = {_fmt(w)}", kind
 
-    @staticmethod
-    def draw_design(data, mdp, x_drawn: int, a_drawn: np.ndarray, states=None):
-        """(x (n,), a (n, m)): the drawn pair first, then DESIGN_POINTS Sobol actions at each
-        of ``states`` (default every state; at most DESIGN_STATES of them, the drawn one
-        included)."""
-        seed = data.draw(st.integers(0, 2**32 - 1), label="design seed")
-        rng = np.random.default_rng(seed)
-        states = np.arange(mdp.n_states) if states is None else np.asarray(states)
-        if len(states) > DESIGN_STATES:
-            others = rng.choice(states[states != x_drawn], DESIGN_STATES - 1, replace=False)
-            states = np.concatenate([[x_drawn], others])
-        design = design_actions(mdp.action_dim, DESIGN_POINTS, seed)
-        x = np.concatenate([[x_drawn], np.repeat(states, DESIGN_POINTS)])
-        a = np.concatenate([a_drawn[None], np.tile(design, (len(states), 1))])
-        return x, a
-
-    @staticmethod
-    def starts(scores: np.ndarray, x: np.ndarray, a: np.ndarray, k: int = REFINE):
-        """The drawn pair and the ``k`` worst others, as [(x, a)], worst first after the drawn."""
-        order = 1 + np.argsort(-np.nan_to_num(scores[1:], nan=np.inf), kind="stable")[:k]
-        return [(int(x[0]), a[0])] + [(int(x[i]), a[i]) for i in order]
-
     def valid(self, data):
         mdp, key, name = self.draw_instance(data)
         try:
@@ -145,7 +119,7 @@ class _ClaimDraws:
         except InvalidMDPError as err:
             return Finding(True, math.inf, name, f"validate: {err}")
         x0, a0 = data.draw(states(mdp), label="x"), data.draw(actions(mdp), label="a")
-        x, a = self.draw_design(data, mdp, x0, a0)
+        x, a = draw_design(data, mdp, x0, a0)
         i = int(np.argmax(valid_scores(mdp, x, a)))
         f = valid_point(mdp, int(x[i]), a[i])
         return f._replace(where=f"{name}, x={x[i]}, {f.where}")
@@ -155,9 +129,9 @@ class _ClaimDraws:
         _, _, w, wtext, cover = self.draw_weight(data, mdp, key)
         x0, a0 = data.draw(states(mdp), label="x"), data.draw(actions(mdp), label="a")
         best = mdp.feature_map.maximize(w)
-        x, a = self.draw_design(data, mdp, x0, a0)
+        x, a = draw_design(data, mdp, x0, a0)
         worst = None
-        for xi, ai in self.starts(max_scores(mdp, w, best.values, best.error, x, a), x, a):
+        for xi, ai in worst_starts(max_scores(mdp, w, best.values, best.error, x, a), x, a):
             one = type(best)(best.actions[xi:xi + 1], best.values[xi:xi + 1],
                              best.error[xi:xi + 1])
             _, f = max_point(mdp, xi, w, one, ai)
@@ -171,10 +145,10 @@ class _ClaimDraws:
         x0 = data.draw(states(mdp), label="x")
         a0, b0 = data.draw(actions(mdp), label="a"), data.draw(actions(mdp), label="b")
         L = claimed_constant(mdp, "lipschitz", mdp.feature_map.lipschitz_bound(w), w)
-        x, a = self.draw_design(data, mdp, x0, a0)
+        x, a = draw_design(data, mdp, x0, a0)
         scores = hessian_norms(mdp, w, x, a) / lipschitz_limit(L[x])
         worst = None
-        for n, (xi, ai) in enumerate(self.starts(scores, x, a, k=2)):
+        for n, (xi, ai) in enumerate(worst_starts(scores, x, a, k=2)):
             # the drawn pair keeps its own segment starts; a design pair starts at its point
             _, f = lipschitz_point(mdp, xi, w, float(L[xi]), ai, b0 if n == 0 else ai + 1e-3,
                                    start=None if n == 0 else ai)
@@ -196,9 +170,9 @@ class _ClaimDraws:
         if mu[x0] == 0:
             x0 = int(claimed[0])
         q_star = plan.V[h] if cover == COVERS[0] else mdp.feature_map.maximize(w).values
-        x, a = self.draw_design(data, mdp, x0, a0, states=claimed)
+        x, a = draw_design(data, mdp, x0, a0, states=claimed)
         worst = None
-        for xi, ai in self.starts(pl_scores(mdp, w, mu, q_star, x, a), x, a):
+        for xi, ai in worst_starts(pl_scores(mdp, w, mu, q_star, x, a), x, a):
             _, f = pl_point(mdp, xi, w, float(mu[xi]), float(q_star[xi]), ai)
             f = f._replace(where=f"{name}, {wtext}, x={xi}, {f.where}", cover=cover)
             worst = f if worst is None or f.ratio > worst.ratio else worst

@@ -1,15 +1,18 @@
 """Ready-made properties of one instance (``assert_pl``, ``assert_gradient_lipschitz``,
 ``assert_certified_max``, ``assert_valid_linear_mdp``): each a ``search`` that raises an
-AssertionError with the minimal counterexample."""
+AssertionError with the minimal counterexample. Each example scores the design of
+``strategies.draw_design`` (Sobol actions at every state) with the drawn point and refines the
+worst pair, as ``lmclsvi mdp check`` does."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ..core import InvalidMDPError, LinearMDP
-from .points import lipschitz_point, max_point, pl_point, valid_point
+from .points import (Finding, hessian_norms, lipschitz_limit, lipschitz_point, max_point, max_scores,
+                     pl_point, pl_scores, valid_point, valid_scores)
 from .search import SearchResult, search
-from .strategies import actions, states
+from .strategies import actions, draw_design, states, worst_starts
 
 def _per_state(mdp: LinearMDP, name: str, value) -> np.ndarray:
     out = np.broadcast_to(np.asarray(value, dtype=np.float64), (mdp.n_states,))
@@ -23,6 +26,11 @@ def _check_w(mdp: LinearMDP, w) -> np.ndarray:
     if w.shape != (mdp.feature_dim,) or not np.all(np.isfinite(w)):
         raise InvalidMDPError(f"w must be {mdp.feature_dim} finite numbers, got shape {w.shape}")
     return w
+
+
+def _worst(findings):
+    """The finding with the largest ratio (the first on ties)."""
+    return max(findings, key=lambda f: f.ratio)
 
 
 def _fail_if(result: SearchResult, what: str) -> None:
@@ -39,11 +47,20 @@ def assert_pl(mdp: LinearMDP, w, mu, *, max_examples: int = 100, seed: int = 0) 
     w, mu = _check_w(mdp, w), _per_state(mdp, "mu", mu)
     best = mdp.feature_map.maximize(w)
 
+    claimed = np.flatnonzero(mu > 0)
+
     def evaluate(data):
-        x = data.draw(states(mdp), label="x")
-        a = data.draw(actions(mdp), label="a")
-        _, finding = pl_point(mdp, x, w, float(mu[x]), float(best.values[x]), a)
-        return finding._replace(where=f"x={x}, {finding.where}")
+        x0 = data.draw(states(mdp), label="x")
+        a0 = data.draw(actions(mdp), label="a")
+        if claimed.size == 0:           # mu = 0 everywhere: a true claim with nothing to test
+            return Finding(False, 0.0, "every state", "mu = 0", checked=False)
+        x, a = draw_design(data, mdp, x0 if mu[x0] > 0 else int(claimed[0]), a0,
+                           states=claimed)
+        findings = []
+        for xi, ai in worst_starts(pl_scores(mdp, w, mu, best.values, x, a), x, a):
+            _, f = pl_point(mdp, xi, w, float(mu[xi]), float(best.values[xi]), ai)
+            findings.append(f._replace(where=f"x={xi}, {f.where}"))
+        return _worst(findings)
 
     result = search("pl", evaluate, max_examples=max_examples, seed=seed)
     _fail_if(result, "PL")
@@ -56,11 +73,16 @@ def assert_gradient_lipschitz(mdp: LinearMDP, w, L, *, max_examples: int = 100,
     w, L = _check_w(mdp, w), _per_state(mdp, "L", L)
 
     def evaluate(data):
-        x = data.draw(states(mdp), label="x")
-        a = data.draw(actions(mdp), label="a")
-        b = data.draw(actions(mdp), label="b")
-        _, finding = lipschitz_point(mdp, x, w, float(L[x]), a, b)
-        return finding._replace(where=f"x={x}, {finding.where}")
+        x0 = data.draw(states(mdp), label="x")
+        a0, b0 = data.draw(actions(mdp), label="a"), data.draw(actions(mdp), label="b")
+        x, a = draw_design(data, mdp, x0, a0)
+        scores = hessian_norms(mdp, w, x, a) / lipschitz_limit(L[x])
+        findings = []
+        for n, (xi, ai) in enumerate(worst_starts(scores, x, a, k=2)):
+            _, f = lipschitz_point(mdp, xi, w, float(L[xi]), ai, b0 if n == 0 else ai + 1e-3,
+                                   start=None if n == 0 else ai)
+            findings.append(f._replace(where=f"x={xi}, {f.where}"))
+        return _worst(findings)
 
     result = search("lipschitz", evaluate, max_examples=max_examples, seed=seed)
     _fail_if(result, "gradient-Lipschitz")
@@ -74,11 +96,16 @@ def assert_certified_max(mdp: LinearMDP, w, *, max_examples: int = 100,
     best = mdp.feature_map.maximize(w)
 
     def evaluate(data):
-        x = data.draw(states(mdp), label="x")
-        a = data.draw(actions(mdp), label="a")
-        one = type(best)(best.actions[x:x + 1], best.values[x:x + 1], best.error[x:x + 1])
-        _, finding = max_point(mdp, x, w, one, a)
-        return finding._replace(where=f"x={x}, {finding.where}")
+        x0 = data.draw(states(mdp), label="x")
+        a0 = data.draw(actions(mdp), label="a")
+        x, a = draw_design(data, mdp, x0, a0)
+        findings = []
+        for xi, ai in worst_starts(max_scores(mdp, w, best.values, best.error, x, a), x, a):
+            one = type(best)(best.actions[xi:xi + 1], best.values[xi:xi + 1],
+                             best.error[xi:xi + 1])
+            _, f = max_point(mdp, xi, w, one, ai)
+            findings.append(f._replace(where=f"x={xi}, {f.where}"))
+        return _worst(findings)
 
     result = search("maximum", evaluate, max_examples=max_examples, seed=seed)
     _fail_if(result, "certified maximum")
@@ -95,10 +122,12 @@ def assert_valid_linear_mdp(mdp: LinearMDP, *, max_examples: int = 100,
         raise AssertionError(f"not a valid linear MDP: {err}") from None
 
     def evaluate(data):
-        x = data.draw(states(mdp), label="x")
-        a = data.draw(actions(mdp), label="a")
-        finding = valid_point(mdp, x, a)
-        return finding._replace(where=f"x={x}, {finding.where}")
+        x0 = data.draw(states(mdp), label="x")
+        a0 = data.draw(actions(mdp), label="a")
+        x, a = draw_design(data, mdp, x0, a0)
+        i = int(np.argmax(valid_scores(mdp, x, a)))
+        finding = valid_point(mdp, int(x[i]), a[i])
+        return finding._replace(where=f"x={x[i]}, {finding.where}")
 
     result = search("valid", evaluate, max_examples=max_examples, seed=seed)
     _fail_if(result, "validity")

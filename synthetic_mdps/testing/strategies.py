@@ -121,3 +121,34 @@ def weights(mdp: LinearMDP, plan=None, optimal_only: bool = False) -> st.SearchS
         .map(lambda v: np.array(v, dtype=np.float64))
     return st.one_of(optimal, uniform)
 
+
+
+# The design: DESIGN_POINTS scrambled-Sobol actions at every state of the instance (at most
+# DESIGN_STATES of them) are scored in one batched call; the REFINE worst pairs, and the point
+# Hypothesis drew, are refined by the local optimisers of ``points``; the worst is the finding.
+DESIGN_POINTS = 64
+DESIGN_STATES = 64
+REFINE = 1
+
+
+def draw_design(data, mdp: LinearMDP, x_drawn: int, a_drawn: np.ndarray, states=None):
+    """(x (n,), a (n, m)): the drawn pair first, then DESIGN_POINTS scrambled-Sobol actions at
+    each of ``states`` (default every state; at most DESIGN_STATES of them, the drawn one
+    included), from a seed drawn from ``data`` (so Hypothesis replays and shrinks it)."""
+    from .points import design_actions
+    seed = data.draw(st.integers(0, 2**32 - 1), label="design seed")
+    rng = np.random.default_rng(seed)
+    states = np.arange(mdp.n_states) if states is None else np.asarray(states)
+    if len(states) > DESIGN_STATES:
+        others = rng.choice(states[states != x_drawn], DESIGN_STATES - 1, replace=False)
+        states = np.concatenate([[x_drawn], others])
+    design = design_actions(mdp.action_dim, DESIGN_POINTS, seed)
+    x = np.concatenate([[x_drawn], np.repeat(states, DESIGN_POINTS)])
+    a = np.concatenate([np.asarray(a_drawn)[None], np.tile(design, (len(states), 1))])
+    return x, a
+
+
+def worst_starts(scores: np.ndarray, x: np.ndarray, a: np.ndarray, k: int = REFINE):
+    """The drawn pair (index 0) and the ``k`` others with the largest scores: [(x, a)]."""
+    order = 1 + np.argsort(-np.nan_to_num(scores[1:], nan=np.inf), kind="stable")[:k]
+    return [(int(x[0]), a[0])] + [(int(x[i]), a[i]) for i in order]
