@@ -148,7 +148,7 @@ class _ClaimDraws:
         x, a = draw_design(data, mdp, x0, a0)
         scores = hessian_norms(mdp, w, x, a) / lipschitz_limit(L[x])
         worst = None
-        for n, (xi, ai) in enumerate(worst_starts(scores, x, a, k=2)):
+        for n, (xi, ai) in enumerate(worst_starts(scores, x, a)):
             # the drawn pair keeps its own segment starts; a design pair starts at its point
             _, f = lipschitz_point(mdp, xi, w, float(L[xi]), ai, b0 if n == 0 else ai + 1e-3,
                                    start=None if n == 0 else ai)

@@ -78,7 +78,7 @@ def assert_gradient_lipschitz(mdp: LinearMDP, w, L, *, max_examples: int = 100,
         x, a = draw_design(data, mdp, x0, a0)
         scores = hessian_norms(mdp, w, x, a) / lipschitz_limit(L[x])
         findings = []
-        for n, (xi, ai) in enumerate(worst_starts(scores, x, a, k=2)):
+        for n, (xi, ai) in enumerate(worst_starts(scores, x, a)):
             _, f = lipschitz_point(mdp, xi, w, float(L[xi]), ai, b0 if n == 0 else ai + 1e-3,
                                    start=None if n == 0 else ai)
             findings.append(f._replace(where=f"x={xi}, {f.where}"))
