@@ -11,9 +11,8 @@ from hypothesis import strategies as st
 
 from ..core import InvalidMDPError
 from ..derived_map import FamilyDefect
-from .points import (Finding, _fmt, hessian_norms, lipschitz_limit,
-                     lipschitz_point, max_point, max_scores, pl_point, pl_scores, valid_point,
-                     valid_scores)
+from .points import (Finding, _fmt, hessian_norms, lipschitz_limit, lipschitz_point, max_point,
+                     max_scores, pl_point, pl_scores, segment_starts, valid_point, valid_scores)
 from .search import DEFAULT_EXAMPLES, SearchResult, search
 from .strategies import (_frozen, _instance, _plan, actions, draw_design, family_parameters,
                          states, worst_starts)
@@ -146,15 +145,19 @@ class _ClaimDraws:
         a0, b0 = data.draw(actions(mdp), label="a"), data.draw(actions(mdp), label="b")
         L = claimed_constant(mdp, "lipschitz", mdp.feature_map.lipschitz_bound(w), w)
         x, a = draw_design(data, mdp, x0, a0)
-        scores = hessian_norms(mdp, w, x, a) / lipschitz_limit(L[x])
-        worst = None
-        for n, (xi, ai) in enumerate(worst_starts(scores, x, a)):
-            # the drawn pair keeps its own segment starts; a design pair starts at its point
-            _, f = lipschitz_point(mdp, xi, w, float(L[xi]), ai, b0 if n == 0 else ai + 1e-3,
-                                   start=None if n == 0 else ai)
-            f = f._replace(where=f"{name}, {wtext}, x={xi}, {f.where}", cover=cover)
-            worst = f if worst is None or f.ratio > worst.ratio else worst
-        return worst
+        # candidates: the segments from the drawn pair (``segment_starts``) and the design
+        seg = segment_starts(a0, b0)
+        xs = np.concatenate([np.full(len(seg), x0), x[1:]])
+        starts = np.concatenate([seg, a[1:]])
+        scores = hessian_norms(mdp, w, xs, starts) / lipschitz_limit(L[xs])
+        _, f = lipschitz_point(mdp, x0, w, float(L[x0]), a0, b0, refine=False)
+        findings = [f._replace(where=f"{name}, {wtext}, x={x0}, {f.where}", cover=cover)]
+        for xi, ai in worst_starts(scores, xs, starts):
+            _, f = lipschitz_point(mdp, xi, w, float(L[xi]), ai, np.clip(ai + 1e-3, -1, 1),
+                                   start=ai)
+            findings.append(f._replace(where=f"{name}, {wtext}, x={xi}, {f.where}",
+                                       cover=cover))
+        return max(findings, key=lambda f: f.ratio)
 
     def pl(self, data):
         mdp, key, name = self.draw_instance(data)

@@ -90,6 +90,15 @@ def lipschitz_limit(L) -> np.ndarray:
     return np.asarray(L) * (1 + 1e-9) + 1e-12
 
 
+def segment_starts(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """33 points on the segment [a, b] and 33 on the segment from a to the corner of its
+    orthant: (66, m). Two independent draws cross a narrow curved band far more often than one
+    point falls in it; corners are where bounds bend."""
+    t = np.linspace(0.0, 1.0, 33)[:, None]
+    corner = np.where(a >= 0, 1.0, -1.0)
+    return np.concatenate([a + t * (b - a), a + t * (corner - a)])
+
+
 def lipschitz_point(mdp: LinearMDP, x: int, w: np.ndarray, L: float, a: np.ndarray,
                     b: np.ndarray, refine: bool = True,
                     start: np.ndarray | None = None) -> tuple[tuple, Finding]:
@@ -102,12 +111,7 @@ def lipschitz_point(mdp: LinearMDP, x: int, w: np.ndarray, L: float, a: np.ndarr
     pairs = [(a, b)]
     if refine:
         if start is None:
-            # The most curved of 33 points on the segment [a, b] and 33 on the segment from a
-            # to the corner of its orthant (two independent draws cross a narrow curved band
-            # far more often than one point falls in it; corners are where bounds bend).
-            t = np.linspace(0.0, 1.0, 33)[:, None]
-            corner = np.where(a >= 0, 1.0, -1.0)
-            segment = np.concatenate([a + t * (b - a), a + t * (corner - a)])
+            segment = segment_starts(a, b)
             start = segment[np.argmax(obj.hessian_norm(segment))]
         start = np.clip(start, -1 + 1e-3, 1 - 1e-3)
         top = _lbfgs(lambda v: -float(obj.hessian_norm(v[None])[0]), start)

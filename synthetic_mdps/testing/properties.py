@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..core import InvalidMDPError, LinearMDP
-from .points import (Finding, hessian_norms, lipschitz_limit, lipschitz_point, max_point, max_scores,
-                     pl_point, pl_scores, valid_point, valid_scores)
+from .points import (Finding, hessian_norms, lipschitz_limit, lipschitz_point, max_point,
+                     max_scores, pl_point, pl_scores, segment_starts, valid_point, valid_scores)
 from .search import SearchResult, search
 from .strategies import actions, draw_design, states, worst_starts
 
@@ -76,13 +76,18 @@ def assert_gradient_lipschitz(mdp: LinearMDP, w, L, *, max_examples: int = 100,
         x0 = data.draw(states(mdp), label="x")
         a0, b0 = data.draw(actions(mdp), label="a"), data.draw(actions(mdp), label="b")
         x, a = draw_design(data, mdp, x0, a0)
-        scores = hessian_norms(mdp, w, x, a) / lipschitz_limit(L[x])
-        findings = []
-        for n, (xi, ai) in enumerate(worst_starts(scores, x, a)):
-            _, f = lipschitz_point(mdp, xi, w, float(L[xi]), ai, b0 if n == 0 else ai + 1e-3,
-                                   start=None if n == 0 else ai)
+        # candidates: the segments from the drawn pair (``segment_starts``) and the design
+        seg = segment_starts(a0, b0)
+        xs = np.concatenate([np.full(len(seg), x0), x[1:]])
+        starts = np.concatenate([seg, a[1:]])
+        scores = hessian_norms(mdp, w, xs, starts) / lipschitz_limit(L[xs])
+        _, f = lipschitz_point(mdp, x0, w, float(L[x0]), a0, b0, refine=False)
+        findings = [f._replace(where=f"x={x0}, {f.where}")]
+        for xi, ai in worst_starts(scores, xs, starts):
+            _, f = lipschitz_point(mdp, xi, w, float(L[xi]), ai, np.clip(ai + 1e-3, -1, 1),
+                                   start=ai)
             findings.append(f._replace(where=f"x={xi}, {f.where}"))
-        return _worst(findings)
+        return max(findings, key=lambda f: f.ratio)
 
     result = search("lipschitz", evaluate, max_examples=max_examples, seed=seed)
     _fail_if(result, "gradient-Lipschitz")

@@ -124,8 +124,9 @@ def weights(mdp: LinearMDP, plan=None, optimal_only: bool = False) -> st.SearchS
 
 
 # The design: DESIGN_POINTS scrambled-Sobol actions at every state of the instance (at most
-# DESIGN_STATES of them) are scored in one batched call; the REFINE worst pairs, and the point
-# Hypothesis drew, are refined by the local optimisers of ``points``; the worst is the finding.
+# DESIGN_STATES of them) and the point Hypothesis drew are scored in one batched call; the
+# REFINE worst pairs are refined by the local optimisers of ``points``; the worst is the
+# finding.
 DESIGN_POINTS = 64
 DESIGN_STATES = 64
 REFINE = 1
@@ -149,6 +150,7 @@ def draw_design(data, mdp: LinearMDP, x_drawn: int, a_drawn: np.ndarray, states=
 
 
 def worst_starts(scores: np.ndarray, x: np.ndarray, a: np.ndarray, k: int = REFINE):
-    """The drawn pair (index 0) and the ``k`` others with the largest scores: [(x, a)]."""
-    order = 1 + np.argsort(-np.nan_to_num(scores[1:], nan=np.inf), kind="stable")[:k]
-    return [(int(x[0]), a[0])] + [(int(x[i]), a[i]) for i in order]
+    """The ``k`` pairs with the largest scores (NaN counts as largest; ties: the first, so the
+    drawn pair at index 0 wins them): [(x, a)]."""
+    order = np.argsort(-np.nan_to_num(scores, nan=np.inf), kind="stable")[:k]
+    return [(int(x[i]), a[i]) for i in order]
