@@ -33,7 +33,7 @@ _RUN_OWN_FIELDS = ("agent",)
 def _family_overrides(extra: list[str], prefix: str = MDP_PREFIX) -> dict[str, str]:
     """``['--mdp-n-states', '10', '--bandwidth=0.2']`` -> ``{'n_states': '10', 'bandwidth': '0.2'}``.
 
-    ``--mdp-NAME`` is the form; ``--NAME`` is an alias and prints one hint line on stderr.
+    ``--mdp-NAME`` is the form; ``--NAME`` is an alias (``_coerce`` prints a one-line hint).
     """
     params, i = _Overrides(), 0
     while i < len(extra):
@@ -89,11 +89,12 @@ def _coerce(name: str, params: dict[str, str], prefix: str = MDP_PREFIX,
         except ValueError:
             raise UsageError(f"{name}: {spec[key].describe_range(key)}, got {raw!r}") from None
     if aliases:
-        # checked first, so that bad input stays one line on stderr (the hint is not printed)
+        # On stdout, first: stderr carries only the one line of an error (bad input found
+        # later, e.g. a combination the family refuses, stays one line there).
         resolve_params(name, spec, {k: x for k, x in out.items() if k not in sm.COMMON_OPTIONS})
         bare = aliases[0].replace("_", "-")
         print(f"hint: family parameters are written --{prefix}NAME (--{prefix}{bare}); "
-              f"--{bare} is accepted as an alias", file=sys.stderr)
+              f"--{bare} is accepted as an alias")
     return out
 
 

@@ -26,8 +26,11 @@ def test_family_parameters_take_one_form_and_the_bare_one_is_an_alias_with_a_hin
     code, out, err = run_cli(capsys, "mdp", "describe", "chain", "--mdp-n-states", "3")
     assert code == 0 and "S=3" in out and err == ""
     code, alias_out, err = run_cli(capsys, "mdp", "describe", "chain", "--n-states", "3")
-    assert code == 0 and alias_out == out
-    assert err.count("\n") == 1 and "--mdp-n-states" in err and "alias" in err
+    hint, rest = alias_out.split("\n", 1)
+    assert code == 0 and rest == out and err == ""
+    assert hint.startswith("hint: ") and "--mdp-n-states" in hint and "alias" in hint
+    code, _, err = run_cli(capsys, "mdp", "describe", "chain", "--n-states", "0")
+    assert code == 2 and err.count("\n") == 1 and "n_states" in err          # still one line
 
 
 def test_mdp_describe_prints_the_summary(capsys):
