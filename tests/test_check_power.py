@@ -223,3 +223,18 @@ def test_sweep_help_points_to_the_doc_with_the_format():
     out = subprocess.run([sys.executable, "-m", "lab.cli", "sweep", "--help"],
                          capture_output=True, text=True, check=True).stdout
     assert "docs/theory.md" in " ".join(out.split()) and "README" not in out
+
+
+def test_a_gradient_quotient_over_a_rounding_sized_distance_is_not_a_violation(registered):
+    """At a = 1 - 1e-16, b = 1 the gradients differ by a few ulps, which divided by 1e-16 is
+    0.125: 2.9 times the tight L of this twin. The quotient's rounding is part of the limit."""
+    mdp = sm.make(registered(planted.radial_l("corner", 1, honest=True)), seed=0, n_states=1,
+                  feature_dim=2, horizon=1)
+    w = sm.optimal_values(mdp).Q_weights[0]
+    L = float(mdp.feature_map.lipschitz_bound(w)[0])
+    a, b = np.array([np.nextafter(1.0, 0.0)]), np.array([1.0])
+    _, f = testing.lipschitz_point(mdp, 0, w, L, a, b, refine=False)
+    assert not f.violated and f.ratio < 1.0
+    _, f = testing.lipschitz_point(mdp, 0, w, L / planted.DEPTH, np.array([0.99]),
+                                   np.array([0.9901]), refine=False)
+    assert f.violated and f.ratio == pytest.approx(planted.DEPTH, rel=1e-3)  # a real one is

@@ -4,7 +4,8 @@ the starts. A ``Finding`` with ratio > 1 is a violation.
 
 Every ratio is scale-aware: the claimed side over the other side PLUS the slack that
 ``check_constants`` allows (PL: mu (Q* - Q) / (1/2 ||grad Q||^2 + slack); L: the gradient
-quotient / (L (1 + 1e-9) + 1e-12); the maximum: (Q - max) / (error + slack)). So the ratio is
+quotient / (L (1 + 1e-9) + 1e-12 + the rounding of the quotient, 1e-13 (1 + |g(a)| + |g(b)|)
+/ |a - b|); the maximum: (Q - max) / (error + slack)). So the ratio is
 > 1 exactly when the violation is confirmed beyond the slack, and near an optimum, where both
 sides are rounding noise far below the slack, it is near 0, not 1e+159.
 """
@@ -123,13 +124,17 @@ def lipschitz_point(mdp: LinearMDP, x: int, w: np.ndarray, L: float, a: np.ndarr
         dist = float(np.linalg.norm(p - q))
         if dist == 0.0:
             continue
-        quotient = float(np.linalg.norm(obj.grad(p[None]) - obj.grad(q[None]))) / dist
-        if best is None or quotient > best[0]:
-            best = (quotient, p, q)
+        gp, gq = obj.grad(p[None])[0], obj.grad(q[None])[0]
+        quotient = float(np.linalg.norm(gp - gq)) / dist
+        # What rounding can put into the quotient: gradients carry ~1e-13 (1 + |g|) of error,
+        # divided by the distance (at a = 1 - 1e-16, b = 1 it alone gives 0.125).
+        limit = float(lipschitz_limit(L)) + 1e-13 * (1.0 + float(np.linalg.norm(gp))
+                                                     + float(np.linalg.norm(gq))) / dist
+        if best is None or quotient / limit > best[0] / best[3]:
+            best = (quotient, p, q, limit)
     if best is None:
         return (a, b), Finding(False, 0.0, f"a=b={_fmt(a)}", "a = b: nothing to compare")
-    quotient, p, q = best
-    limit = float(lipschitz_limit(L))
+    quotient, p, q, limit = best
     ratio = quotient / limit
     text = (f"||grad Q(a) - grad Q(b)|| / ||a - b|| = {quotient:.12g} "
             f"{'>' if quotient > L else '<='} L = {L:.12g}")
