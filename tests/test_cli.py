@@ -27,7 +27,8 @@ def test_family_parameters_take_one_form_and_the_bare_one_is_an_alias_with_a_hin
     assert code == 0 and "S=3" in out and err == ""
     code, alias_out, err = run_cli(capsys, "mdp", "describe", "chain", "--n-states", "3")
     hint, rest = alias_out.split("\n", 1)
-    assert code == 0 and rest == out and err == ""
+    same = lambda text: [l for l in text.splitlines() if not l.rstrip().endswith(" s")]
+    assert code == 0 and same(rest) == same(out) and err == ""        # (timings differ)
     assert hint.startswith("hint: ") and "--mdp-n-states" in hint and "alias" in hint
     code, _, err = run_cli(capsys, "mdp", "describe", "chain", "--n-states", "0")
     assert code == 2 and err.count("\n") == 1 and "n_states" in err          # still one line

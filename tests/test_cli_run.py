@@ -135,3 +135,15 @@ def test_field_values_parse_to_the_field_type():
     assert validation.parse_value("1e-2", hints["epsilon"]) == pytest.approx(0.01)
     assert validation.parse_value("sqrt", hints["beta_rule"]) == "sqrt"
     assert np.isnan(validation.parse_value("nan", hints["epsilon"]))    # refused by AgentConfig
+
+
+def test_a_run_result_prints_as_one_short_line():
+    import numpy as np
+    from lmclsvi.config import AgentConfig
+    from lmclsvi.runner import RunResult
+    regret = np.full((3, 500), 0.1)
+    result = RunResult(AgentConfig(), (0, 1, 2), regret, {"lmc_steps": np.zeros((3, 500, 10))},
+                       np.zeros((3, 500, 10, 20, 2)), 4.2, 1e-9, 10, 8, 12.5)
+    text = repr(result)
+    assert "\n" not in text and len(text) < 200, text
+    assert "seeds=3" in text and "episodes=500" in text and "50 +- 0" in text
