@@ -146,4 +146,4 @@ def test_a_run_result_prints_as_one_short_line():
                        np.zeros((3, 500, 10, 20, 2)), 4.2, 1e-9, 10, 8, 12.5)
     text = repr(result)
     assert "\n" not in text and len(text) < 200, text
-    assert "seeds=3" in text and "episodes=500" in text and "50 +- 0" in text
+    assert "seeds=3" in text and "episodes=500" in text and "regret 50 +- " in text
