@@ -1,8 +1,8 @@
 """Detection power of ``lmclsvi mdp check``: how often, and how fast, the default search finds
 a planted, localised error, and that it flags none of the honest twins.
 
-    nice -n 10 .venv/bin/python benchmarks/check_power.py [--seeds 20] [--rows NAME ...]
-                                                [--no-panel] [--no-families]
+    nice -n 10 .venv/bin/python benchmarks/check_power.py [--seeds 20] [--area 0.05]
+                                     [--rows NAME ...] [--no-panel] [--no-families]
 
 1. The panel (``synthetic_mdps.testing.planted.panel()``): mu claimed 1.5x too large / L
    claimed 1.5x too small on a corner and on an interior disc covering 5% of the box, at m = 1
@@ -110,8 +110,9 @@ def families(run: harness.Run) -> None:
 
 def markdown(results: dict) -> str:
     lines = ["| planted error | claim | fails on | found (of seeds) | median examples | "
-             "median s to find | honest twin: flagged | twin's worst ratio |",
-             "|---|---|---|---|---|---|---|---|"]
+             "median s to find | longest search, s | honest twin: flagged | twin's worst "
+             "ratio | twin's longest search, s |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     rows = results.get("panel", [])
     twins = {(r["error"], r["claim"]): r for r in rows if r["honest"]}
     for r in rows:
@@ -122,16 +123,19 @@ def markdown(results: dict) -> str:
                  else f"{r['failing_fraction']:.1%} of the box")
         lines.append(
             f"| {r['error']} | {r['claim']} | {share} | {r['found']} / {r['seeds']} | "
-            f"{r['median_examples']} | "
-            f"{'' if r['median_seconds'] is None else format(r['median_seconds'], '.1f')} | "
-            + (f"{twin['found']} / {twin['seeds']} | {twin['max_worst_ratio']:.6g} |"
-               if twin else "| |"))
+            f"{r['median_examples']:g} | "
+            f"{'' if r['median_seconds'] is None else format(r['median_seconds'], '.2f')} | "
+            f"{r['max_search_seconds']:.1f} | "
+            + (f"{twin['found']} / {twin['seeds']} | {twin['max_worst_ratio']:.6g} | "
+               f"{twin['max_search_seconds']:.1f} |" if twin else "| | |"))
     return "\n".join(lines)
 
 
 def main() -> None:
     parser = harness.parser(__doc__)
     parser.add_argument("--seeds", type=int, default=20, help="Hypothesis seeds per row")
+    parser.add_argument("--area", type=float, default=planted.AREA,
+                        help="fraction of the box the regional errors cover (default 0.05)")
     parser.add_argument("--rows", nargs="*", default=None, metavar="FAMILY",
                         help="only these panel families (default: all)")
     parser.add_argument("--no-families", action="store_true",
@@ -139,8 +143,9 @@ def main() -> None:
                              "family)")
     parser.add_argument("--no-panel", action="store_true", help="skip part 1 (the panel)")
     args = parser.parse_args()
-    rows = [r for r in planted.panel() if args.rows is None or r.family.name in args.rows]
-    for row in planted.panel():
+    everything = planted.panel(args.area)
+    rows = [r for r in everything if args.rows is None or r.family.name in args.rows]
+    for row in everything:
         sm.register_family(row.family)
     with harness.Run("check_power", args) as run:
         if not args.no_panel:

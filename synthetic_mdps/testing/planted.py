@@ -64,13 +64,13 @@ def _radius(u2, xp):
     return xp.sqrt(xp.where(u2 > 0.0, u2, 1.0))
 
 
-def _disc_radius(where: str, m: int) -> float:
-    """The radius whose disc (a quarter disc at a corner for m = 2) covers AREA of the box."""
+def _disc_radius(where: str, m: int, area: float = AREA) -> float:
+    """The radius whose disc (a quarter disc at a corner for m = 2) covers ``area`` of the box."""
     box = 2.0 ** m
     if m == 1:
-        return AREA * box if where == "corner" else AREA * box / 2
+        return area * box if where == "corner" else area * box / 2
     if m == 2:
-        return math.sqrt(AREA * box * (4 if where == "corner" else 1) / math.pi)
+        return math.sqrt(area * box * (4 if where == "corner" else 1) / math.pi)
     raise ValueError("the planted families have m = 1 or 2")
 
 
@@ -88,18 +88,18 @@ class Shape(NamedTuple):
     Z: float
 
 
-def _pl_shape(where: str, m: int) -> Shape:
+def _pl_shape(where: str, m: int, area: float = AREA) -> Shape:
     c = np.ones(m) if where == "corner" else _INTERIOR[m].copy()
-    r_b = _disc_radius(where, m)
+    r_b = _disc_radius(where, m, area)
     rmax = float(np.linalg.norm(box_vertices(m) - c, axis=1).max())
     # g <= r, so F <= rmax^2 / 2 = Z and s is in [0, 1].
     return Shape(c, c, 0.7 * r_b, r_b, 1.0 - DEPTH ** -0.5, 0.5 * rmax ** 2)
 
 
-def _l_shape(where: str, m: int) -> Shape:
+def _l_shape(where: str, m: int, area: float = AREA) -> Shape:
     p = np.ones(m) if where == "corner" else _INTERIOR[m].copy()
     c = -0.6 * np.ones(m)
-    rho1 = _disc_radius(where, m)
+    rho1 = _disc_radius(where, m, area)
     rmax = float(np.linalg.norm(box_vertices(m) - c, axis=1).max())
     shape = Shape(c, p, 0.5 * rho1, rho1, 0.0, 0.0)
     # c is the unique minimiser of F when |c - p| > 1.71 rho_1 (F >= (|c-p| - rho_1)^2 / 2 > B_max
@@ -181,9 +181,14 @@ def _maximizer(F, shape: Shape, m: int, G: float, L: float):
     return maximize
 
 
-def radial_pl(where: str, m: int, honest: bool = False) -> Family:
-    """PL claimed 1.5x too large on a disc of 5% of the box around the maximiser (module doc)."""
-    shape = _pl_shape(where, m)
+def _tag(area: float) -> str:
+    return "" if area == AREA else f"-area{area:g}"
+
+
+def radial_pl(where: str, m: int, honest: bool = False, area: float = AREA) -> Family:
+    """PL claimed 1.5x too large on a disc of ``area`` (5%) of the box around the maximiser
+    (module doc)."""
+    shape = _pl_shape(where, m, area)
     scale = (1.0 - shape.delta) ** 2 if honest else 1.0
     rmax = math.sqrt(2 * shape.Z)
     # Hess F: radial n^2 + g n' (n' <= delta 15/8 / (r_b - r_a), g <= r), tangential g n / r <= 1.
@@ -198,19 +203,20 @@ def radial_pl(where: str, m: int, honest: bool = False) -> Family:
     def lipschitz(arrays, w, x, xp):
         return hess * xp.abs(_kappa(arrays, w, x)) / shape.Z
 
-    name = f"{'honest' if honest else 'planted'}-pl-{where}-m{m}"
+    name = f"{'honest' if honest else 'planted'}-pl-{where}-m{m}{_tag(area)}"
     return Family(
         name=name, doc=f"mu claimed {'exactly' if honest else '1.5x too large'} on a "
-                       f"{where} disc of 5% of the box (synthetic_mdps.testing.planted)",
+                       f"{where} disc of {area:.1%} of the box (synthetic_mdps.testing.planted)",
         params=size_params(states=(1, 64, 4), dim=(2, 16, 4), actions=(m, m, m),
                            horizon=(1, 10, 2)),
         draw=_anchors, features=features, lipschitz=lipschitz, pl=pl,
         maximize=_maximizer(_pl_F, shape, m, rmax, hess))
 
 
-def radial_l(where: str, m: int, honest: bool = False) -> Family:
-    """L claimed 1.5x too small on a cap of 5% of the box away from the maximiser (module doc)."""
-    shape = _l_shape(where, m)
+def radial_l(where: str, m: int, honest: bool = False, area: float = AREA) -> Family:
+    """L claimed 1.5x too small on a cap of ``area`` (5%) of the box away from the maximiser
+    (module doc)."""
+    shape = _l_shape(where, m, area)
     scale = DEPTH if honest else 1.0
     G = math.sqrt(2 * (shape.Z - _cap_max(shape))) + 0.25 * shape.r_b     # |u| + B'
 
@@ -220,10 +226,10 @@ def radial_l(where: str, m: int, honest: bool = False) -> Family:
     def lipschitz(arrays, w, x, xp):
         return scale * xp.abs(_kappa(arrays, w, x)) / shape.Z
 
-    name = f"{'honest' if honest else 'planted'}-l-{where}-m{m}"
+    name = f"{'honest' if honest else 'planted'}-l-{where}-m{m}{_tag(area)}"
     return Family(
         name=name, doc=f"L claimed {'exactly' if honest else '1.5x too small'} on a "
-                       f"{where} cap of 5% of the box (synthetic_mdps.testing.planted)",
+                       f"{where} cap of {area:.1%} of the box (synthetic_mdps.testing.planted)",
         params=size_params(states=(1, 64, 4), dim=(2, 16, 4), actions=(m, m, m),
                            horizon=(1, 10, 2)),
         draw=_anchors, features=features, lipschitz=lipschitz,
@@ -283,16 +289,18 @@ class Planted(NamedTuple):
     error: str               # what is wrong, in words
 
 
-def panel() -> tuple[Planted, ...]:
-    """Every planted error with its honest twin (pairs, planted first)."""
+def panel(area: float = AREA) -> tuple[Planted, ...]:
+    """Every planted error with its honest twin (pairs, planted first); the regional errors
+    cover ``area`` of the box."""
     rows = []
     for make, claim, what in ((radial_pl, "pl", "mu 1.5x too large"),
                               (radial_l, "lipschitz", "L 1.5x too small")):
         for where in ("corner", "interior"):
             for m in (1, 2):
                 for honest in (False, True):
-                    rows.append(Planted(make(where, m, honest), claim, honest,
-                                        f"{what} on a {where} region of 5%, m = {m}"))
+                    region = "a corner" if where == "corner" else "an interior"
+                    rows.append(Planted(make(where, m, honest, area), claim, honest,
+                                        f"{what} on {region} region of {area:.1%}, m = {m}"))
     for claim, what in (("pl", "mu 1.5x too large"), ("lipschitz", "L 1.5x too small")):
         for honest in (False, True):
             rows.append(Planted(one_state(claim, honest), claim, honest,
