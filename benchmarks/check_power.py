@@ -123,7 +123,7 @@ def markdown(results: dict) -> str:
                  else f"{r['failing_fraction']:.1%} of the box")
         lines.append(
             f"| {r['error']} | {r['claim']} | {share} | {r['found']} / {r['seeds']} | "
-            f"{r['median_examples']:g} | "
+            f"{'' if r['median_examples'] is None else format(r['median_examples'], 'g')} | "
             f"{'' if r['median_seconds'] is None else format(r['median_seconds'], '.2f')} | "
             f"{r['max_search_seconds']:.1f} | "
             + (f"{twin['found']} / {twin['seeds']} | {twin['max_worst_ratio']:.6g} | "
