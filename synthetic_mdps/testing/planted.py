@@ -182,7 +182,7 @@ def _maximizer(F, shape: Shape, m: int, G: float, L: float):
 
 
 def _tag(area: float) -> str:
-    return "" if area == AREA else f"-area{area:g}"
+    return "" if area == AREA else f"-area{round(area * 1e4):d}bp"      # basis points
 
 
 def radial_pl(where: str, m: int, honest: bool = False, area: float = AREA) -> Family:
