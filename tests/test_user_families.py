@@ -264,7 +264,7 @@ def test_a_reported_violation_is_a_real_one():
 def test_mdp_check_finds_no_violation_in_a_builtin_family(family, capsys):
     # a required parameter (lower-bound's budget) is fixed, as a user must fix it
     required = [f"--mdp-{k.replace('_', '-')}={v}" for k, v in default_params(family).items()]
-    assert main(["mdp", "check", family, "--examples", "3", *required]) == 0
+    assert main(["mdp", "check", family, "--examples", "4", *required]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[-1].startswith("0 violated")
     holds = sum(" holds " in line for line in out)
