@@ -11,19 +11,25 @@ Properties, to call from a plain pytest test (not from inside another ``@given``
     assert_gradient_lipschitz(mdp, w, L)   ||grad Q(a) - grad Q(b)|| <= L ||a - b||
     assert_pl(mdp, w, mu)                  1/2 ||grad Q(a)||^2 >= mu (Q* - Q(a))
 
-(L and mu: a number or one per state.) Each searches with Hypothesis; at every drawn point a
-local optimiser (L-BFGS-B on the violation) moves to the locally worst point, and Hypothesis
-``target``s the ratio, so shrinking ends on a real violation. A violation is reported only
-when float64 evaluation at the point confirms it beyond the ``check_constants`` slack
-(1e-9 (1 + |Q*|) for PL and the maximum, a relative 1e-9 for L); Q* is the maximiser's
-ATTAINED value, a lower bound on the true maximum, so a PL violation found with it is a true
-one. The AssertionError gives the minimal counterexample and both sides of the inequality.
+(L and mu: a number or one per state.) Each searches with Hypothesis: every example scores a
+scrambled-Sobol design of actions at every state and the drawn point in one batched call, a
+local optimiser (L-BFGS-B on the violation) moves from the worst of them to the locally worst
+point, and Hypothesis ``target``s its scale-aware ratio (the claimed side over the other side
+plus the slack, so rounding noise near an optimum scores ~0, and > 1 is exactly a confirmed
+violation). A violation is reported only when float64 evaluation at the point confirms it
+beyond the ``check_constants`` slack (1e-9 (1 + |Q*|) for PL and the maximum, a relative 1e-9
+for L, plus the rounding of a gradient quotient); Q* is the maximiser's ATTAINED value, a
+lower bound on the true maximum, so a PL violation found with it is a true one. The
+AssertionError gives the minimal counterexample and both sides of the inequality.
 
-``check_family(name, ...)`` runs every claim of a family (``lmclsvi mdp check``).
+``check_family(name, ...)`` runs every claim of a family (``lmclsvi mdp check``); PL at every
+w where ``pl_constant(w)`` claims it (w*_h, around it, uniform).
 
-Modules: ``strategies`` (the draws), ``points`` (the exact check at one point and the local
-optimisers), ``search`` (the Hypothesis search over one claim), ``properties`` (the
-``assert_*`` properties of one instance), ``family_check`` (every claim of a family).
+Modules: ``strategies`` (the draws and the design), ``points`` (the exact check at one point,
+the local optimisers, the batched scores), ``search`` (the Hypothesis search over one claim),
+``properties`` (the ``assert_*`` properties of one instance), ``family_check`` (every claim of
+a family), ``planted`` (families with a planted, localised error and their honest twins: the
+panel of benchmarks/check_power.py).
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import minimize
 
-from ..constants import _Objective, _top_hessian_direction
+from ..constants import FD_STEP, _Objective, _top_hessian_direction
 from ..core import LinearMDP
 
 SIMPLEX_TOLERANCE = 1e-9
@@ -224,7 +224,6 @@ def max_scores(mdp: LinearMDP, w: np.ndarray, values: np.ndarray, errors: np.nda
 def hessian_norms(mdp: LinearMDP, w: np.ndarray, x: np.ndarray, a: np.ndarray) -> np.ndarray:
     """||Hess_a Q(x, a)||_2 by central differences of grad Q (step 1e-5), batched over the
     pairs: x (n,), a (n, m) -> (n,). One gradient call for all 2m shifted copies."""
-    from ..constants import FD_STEP
     fm, m = mdp.feature_map, a.shape[-1]
     a = np.clip(a, -1 + FD_STEP, 1 - FD_STEP)
     eye = FD_STEP * np.eye(m)

@@ -12,8 +12,9 @@ from hypothesis import strategies as st
 
 from ..core import InvalidMDPError, LinearMDP
 from ..planning import optimal_values
-from ..registry import family_params, make
+from ..registry import _family, family_params, make
 from ..derived_map import FamilyDefect
+from .points import design_actions
 
 # Size caps of drawn instances (a parameter's own range is used below its cap).
 SMALL = dict(n_states=4, feature_dim=8, action_dim=2, horizon=3)
@@ -63,7 +64,6 @@ def _definition(family: str):
     """Which definition ``family`` names now (its builder, hashed by identity): a family
     registered again under the same name (a test, a notebook) must not get the instances
     cached for the old one."""
-    from ..registry import _family
     return _family(family).build
 
 
@@ -136,7 +136,6 @@ def draw_design(data, mdp: LinearMDP, x_drawn: int, a_drawn: np.ndarray, states=
     """(x (n,), a (n, m)): the drawn pair first, then DESIGN_POINTS scrambled-Sobol actions at
     each of ``states`` (default every state; at most DESIGN_STATES of them, the drawn one
     included), from a seed drawn from ``data`` (so Hypothesis replays and shrinks it)."""
-    from .points import design_actions
     seed = data.draw(st.integers(0, 2**32 - 1), label="design seed")
     rng = np.random.default_rng(seed)
     states = np.arange(mdp.n_states) if states is None else np.asarray(states)
