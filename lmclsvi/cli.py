@@ -142,7 +142,7 @@ def _verdict_line(result, width: int) -> str:
             return f"{head}{result.error} ({result.examples} examples, {result.seconds:.1f} s)"
         return f"{head}{'skipped' if result.examples == 0 else 'error'}: {result.error}"
     worst = f"worst ratio {result.worst.ratio:.6g}" if result.worst is not None else "no ratio"
-    covers = ", ".join(f"{kind} {n}" for kind, n in result.covers if n)
+    covers = ", ".join(f"{kind} {n}" for kind, n in result.covers if n and kind)
     claimed = (f" ({result.checked} with a claim; w: {covers})"
                if result.claim == "pl" else f" (w: {covers})") if covers else ""
     counts = f"{result.examples} examples{claimed}, {result.seconds:.1f} s"
