@@ -24,54 +24,87 @@ from synthetic_mdps.summary import format_rows, summarize
 from lab import validation as v
 from lab.validation import NONE_WORDS, HelpFormatter, UsageError, add_options, option_values
 
-# ``lmclsvi run``: family parameters carry this prefix (``--mdp-n-states 10``), so they can
-# never collide with an AgentConfig field (``--lmc-steps 20``).
+# Family parameters are written with this prefix in every command (``--mdp-n-states 10``), so
+# they can never collide with an AgentConfig field of ``lmclsvi run`` (``--lmc-steps 20``).
+# The bare form (``--n-states 10``) is accepted as an alias, with a one-line hint.
 MDP_PREFIX = "mdp-"
 # The fields that ``run`` sets itself rather than through a generated option.
 _RUN_OWN_FIELDS = ("agent",)
 
 
-def _family_overrides(extra: list[str], prefix: str = "") -> dict[str, str]:
-    """``['--n-states', '10', '--bandwidth=0.2']`` -> ``{'n_states': '10', 'bandwidth': '0.2'}``.
+def _family_overrides(extra: list[str], prefix: str = MDP_PREFIX) -> dict[str, str]:
+    """``['--mdp-n-states', '10', '--bandwidth=0.2']`` -> ``{'n_states': '10', 'bandwidth': '0.2'}``.
 
-    With ``prefix="mdp-"`` every option must be ``--mdp-NAME`` (``lmclsvi run``); anything
-    else is an unknown option.
+    ``--mdp-NAME`` is the form; ``--NAME`` is an alias (``_coerce`` prints a one-line hint).
     """
-    params, i = {}, 0
+    params, i = _Overrides(), 0
     while i < len(extra):
         token = extra[i]
         if not token.startswith("--") or token == "--":
             raise UsageError(f"unexpected argument {token!r}; family parameters look like "
                              f"--{prefix}name value")
         key, eq, value = token[2:].partition("=")
-        if not key.startswith(prefix):
-            raise UsageError(f"unknown option --{key}; agent settings are listed by --help, "
-                             f"family parameters look like --{prefix}name value")
         if not eq:
             if i + 1 >= len(extra):
                 raise UsageError(f"parameter --{key} needs a value")
             i, value = i + 1, extra[i + 1]
-        params[key[len(prefix):].replace("-", "_")] = value
+        if key.startswith(prefix):
+            key = key[len(prefix):]
+        else:
+            params.aliases.append(key.replace("-", "_"))
+        params[key.replace("-", "_")] = value
         i += 1
     return params
 
 
-def _coerce(name: str, params: dict[str, str], prefix: str = "") -> dict[str, float]:
+class _Overrides(dict):
+    """Family parameters by name; ``aliases``: those written without the prefix."""
+
+    def __init__(self):
+        super().__init__()
+        self.aliases: list[str] = []
+
+
+def _coerce(name: str, params: dict[str, str], prefix: str = MDP_PREFIX,
+            agent_options: bool = False) -> dict[str, float]:
+    """Family parameters as numbers, checked against ``name``'s; ``agent_options``: the command
+    (``run``) also has agent options, so a bare unknown ``--NAME`` is an unknown option."""
     spec = sm.family_params(name)
     out = {}
+    aliases = getattr(params, "aliases", [])
+    for key in aliases:
+        if agent_options and key not in spec and key not in sm.COMMON_OPTIONS:
+            raise UsageError(f"unknown option --{key.replace('_', '-')}; agent settings are "
+                             f"listed by --help, family parameters look like --{prefix}name "
+                             f"value")
     for key, raw in params.items():
         if key in sm.COMMON_OPTIONS:            # every family's options (a reward_noise spec)
             out[key] = raw
             continue
         if key not in spec:
-            raise UsageError(f"unknown parameter --{prefix}{key.replace('_', '-')} for family "
+            written = "" if key in aliases else prefix
+            raise UsageError(f"unknown parameter --{written}{key.replace('_', '-')} for family "
                              f"{name!r}; allowed: "
                              f"{', '.join('--' + prefix + k.replace('_', '-') for k in [*spec, *sm.COMMON_OPTIONS])}")
         try:
             out[key] = int(raw) if raw.lstrip("+-").isdigit() else float(raw)
         except ValueError:
             raise UsageError(f"{name}: {spec[key].describe_range(key)}, got {raw!r}") from None
+    if aliases:
+        # On stdout, first: stderr carries only the one line of an error (bad input found
+        # later, e.g. a combination the family refuses, stays one line there).
+        resolve_params(name, spec, {k: x for k, x in out.items() if k not in sm.COMMON_OPTIONS})
+        bare = aliases[0].replace("_", "-")
+        print(f"hint: family parameters are written --{prefix}NAME (--{prefix}{bare}); "
+              f"--{bare} is accepted as an alias")
     return out
+
+
+def _unknown_family(name: str) -> UsageError:
+    """'unknown family', with the reason when a plugin of that name was skipped."""
+    skipped = [line for line in sm.plugin_errors() if f"family {name!r}" in line]
+    return UsageError(f"unknown family {name!r}; "
+                      + (skipped[0] if skipped else f"choose one of: {', '.join(sm.FAMILIES)}"))
 
 
 def cmd_mdp_list(args, extra) -> int:
@@ -85,11 +118,11 @@ def cmd_mdp_list(args, extra) -> int:
         for key, p in sm.family_params(name).items():
             default = ("required" if p.required else "default derived" if callable(p.default)
                        else f"default {p.default:g}")
-            print(f"    --{key.replace('_', '-'):<24} [{p.low:g}, {p.high:g}{')' if p.high_open else ']'}"
+            print(f"    --{MDP_PREFIX}{key.replace('_', '-'):<20} [{p.low:g}, {p.high:g}{')' if p.high_open else ']'}"
                   f" {default}: {p.doc}")
     print("every family also takes")
     for key, (default, doc) in sm.COMMON_OPTIONS.items():
-        print(f"    --{key.replace('_', '-'):<24} default {default}: {doc}")
+        print(f"    --{MDP_PREFIX}{key.replace('_', '-'):<20} default {default}: {doc}")
     for line in sm.plugin_errors():
         print(f"warning: {line}", file=sys.stderr)
     return 0
@@ -97,7 +130,7 @@ def cmd_mdp_list(args, extra) -> int:
 
 def cmd_mdp_describe(args, extra) -> int:
     if args.name not in sm.FAMILIES:
-        raise UsageError(f"unknown family {args.name!r}; choose one of: {', '.join(sm.FAMILIES)}")
+        raise _unknown_family(args.name)
     v.in_range("", "epsilon", args.epsilon, 0, 1)
     mdp = sm.make(args.name, seed=args.seed, **_coerce(args.name, _family_overrides(extra)))
     sm.validate(mdp)
@@ -119,12 +152,16 @@ def cmd_mdp_describe(args, extra) -> int:
 
 
 def _verdict_line(result, width: int) -> str:
-    if result.error is not None:
-        return f"  {result.claim:<{width}}  {'skipped' if result.examples == 0 else 'error'}: " \
-               f"{result.error}"
-    worst = f"worst ratio {result.worst.ratio:.6g}" if result.worst is not None else "no ratio"
     head = f"  {result.claim:<{width}}  "
-    counts = f"{result.examples} examples, {result.seconds:.1f} s"
+    if result.error is not None:
+        if result.error.startswith("not checked"):
+            return f"{head}{result.error} ({result.examples} examples, {result.seconds:.1f} s)"
+        return f"{head}{'skipped' if result.examples == 0 else 'error'}: {result.error}"
+    worst = f"worst ratio {result.worst.ratio:.6g}" if result.worst is not None else "no ratio"
+    covers = ", ".join(f"{kind} {n}" for kind, n in result.covers if n and kind)
+    claimed = (f" ({result.checked} with a claim; w: {covers})"
+               if result.claim == "pl" else f" (w: {covers})") if covers else ""
+    counts = f"{result.examples} examples{claimed}, {result.seconds:.1f} s"
     if result.violation is None:
         return f"{head}holds     {counts}, {worst}"
     v = result.violation
@@ -135,7 +172,7 @@ def cmd_mdp_check(args, extra) -> int:
     """Exit 1 when a claim is violated, 0 when none is found, 2 on bad input."""
     import time
     if args.name not in sm.FAMILIES:
-        raise UsageError(f"unknown family {args.name!r}; choose one of: {', '.join(sm.FAMILIES)}")
+        raise _unknown_family(args.name)
     if args.examples is not None and args.seconds is not None:
         raise UsageError("give --examples or --seconds, not both")
     if args.examples is not None:
@@ -244,7 +281,7 @@ def cmd_run(args, extra) -> int:
     from . import compare
     from .config import AgentConfig
     settings = RunSettings(**option_values(args, args.run_fields))
-    params = _coerce(settings.family, _family_overrides(extra, MDP_PREFIX), MDP_PREFIX)
+    params = _coerce(settings.family, _family_overrides(extra), agent_options=True)
     fields = option_values(args, args.agent_fields)
     configs = [AgentConfig(agent=name, **fields) for name in _agent_names(args.agent)]
     mdp = sm.make(settings.family, seed=settings.mdp_seed, **params)
@@ -272,7 +309,7 @@ def register_mdp(sub) -> None:
                     "diagnostics (synthetic_mdps.hardness: the regret of always-centre, the "
                     "best fixed and per-step actions, the myopic and uniform policies, the "
                     "eps-greedy floor, the spread of a* over states). Family parameters are "
-                    "given as --name value (see `lmclsvi mdp list`).")
+                    "given as --mdp-NAME VALUE (see `lmclsvi mdp list`; --NAME is an alias).")
     describe.add_argument("name", help=f"family: one of {', '.join(sm.FAMILIES)}")
     describe.add_argument("--seed", type=int, default=0, help="instance seed (default 0)")
     describe.add_argument("--epsilon", type=float, default=0.1,
@@ -285,7 +322,8 @@ def register_mdp(sub) -> None:
         description="Search, with Hypothesis and a local optimiser, for a counterexample to "
                     "each claim of the family (validity, the certified maximum, the "
                     "gradient-Lipschitz L, and PL where claimed) on instances drawn over its "
-                    "parameter ranges; --NAME VALUE holds a parameter. One verdict line per "
+                    "parameter ranges; --mdp-NAME VALUE holds a parameter (--NAME is an "
+                    "alias). One verdict line per "
                     "claim. Exit 1 when a claim is violated, 0 when none is found, 2 on bad "
                     "input. Needs hypothesis (the dev extra).")
     check.add_argument("name", help=f"family: one of {', '.join(sm.FAMILIES)}")
@@ -300,7 +338,8 @@ def register_mdp(sub) -> None:
 
 _RUN_EPILOG = """family parameters:
   --mdp-NAME VALUE      any parameter of the chosen family, e.g. --mdp-n-states 10
-                        --mdp-horizon 5 (the list, ranges and defaults: `lmclsvi mdp list`)
+                        --mdp-horizon 5 (the list, ranges and defaults: `lmclsvi mdp list`;
+                        the same form as `lmclsvi mdp describe / check`; --NAME is an alias)
 
 output:
   A table with, per agent, the final cumulative (exact expected) regret, mean ± std over

@@ -127,7 +127,7 @@ def test_bad_input_gets_one_line():
 def test_describe_prints_the_diagnostics_and_writes_them(tmp_path, capsys):
     from lab.cli import main
     out = tmp_path / "h.json"
-    assert main(["mdp", "describe", "pl-rotated", "--n-states", "5", "--horizon", "2",
+    assert main(["mdp", "describe", "pl-rotated", "--mdp-n-states", "5", "--mdp-horizon", "2",
                  "--json", str(out)]) == 0
     text = capsys.readouterr().out
     assert "regret of the myopic policy" in text and "certified >=" in text
@@ -137,7 +137,7 @@ def test_describe_prints_the_diagnostics_and_writes_them(tmp_path, capsys):
     assert main(["mdp", "describe", "pl-rotated", "--epsilon", "-1"]) == 2
     assert "epsilon" in capsys.readouterr().err
     # a family the quadrature refuses: one line in place of the diagnostics, exit 0
-    assert main(["mdp", "describe", "pl-bump", "--action-dim", "4", "--horizon", "2"]) == 0
+    assert main(["mdp", "describe", "pl-bump", "--mdp-action-dim", "4", "--mdp-horizon", "2"]) == 0
     assert "not computed: the uniform-policy diagnostic needs action_dim <= 3" in \
         capsys.readouterr().out
 

@@ -12,8 +12,9 @@ from hypothesis import strategies as st
 
 from ..core import InvalidMDPError, LinearMDP
 from ..planning import optimal_values
-from ..registry import family_params, make
+from ..registry import _family, family_params, make
 from ..derived_map import FamilyDefect
+from .points import design_actions
 
 # Size caps of drawn instances (a parameter's own range is used below its cap).
 SMALL = dict(n_states=4, feature_dim=8, action_dim=2, horizon=3)
@@ -51,14 +52,29 @@ def family_parameters(family: str, caps: dict | None = None, **fixed) -> st.Sear
     return st.fixed_dictionaries(parts)
 
 
-@functools.lru_cache(maxsize=64)
 def _instance(family: str, params: tuple, seed: int) -> LinearMDP:
+    return _cached_instance(family, _definition(family), params, seed)
+
+
+def _plan(family: str, params: tuple, seed: int):
+    return _cached_plan(family, _definition(family), params, seed)
+
+
+def _definition(family: str):
+    """Which definition ``family`` names now (its builder, hashed by identity): a family
+    registered again under the same name (a test, a notebook) must not get the instances
+    cached for the old one."""
+    return _family(family).build
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_instance(family: str, definition, params: tuple, seed: int) -> LinearMDP:
     return make(family, seed=seed, **{k: v for k, v in params if v is not None})
 
 
 @functools.lru_cache(maxsize=64)
-def _plan(family: str, params: tuple, seed: int):
-    return optimal_values(_instance(family, params, seed))
+def _cached_plan(family: str, definition, params: tuple, seed: int):
+    return optimal_values(_cached_instance(family, definition, params, seed))
 
 
 def _frozen(params: dict) -> tuple:
@@ -105,3 +121,35 @@ def weights(mdp: LinearMDP, plan=None, optimal_only: bool = False) -> st.SearchS
         .map(lambda v: np.array(v, dtype=np.float64))
     return st.one_of(optimal, uniform)
 
+
+
+# The design: DESIGN_POINTS scrambled-Sobol actions at every state of the instance (at most
+# DESIGN_STATES of them) and the point Hypothesis drew are scored in one batched call; the
+# REFINE worst pairs are refined by the local optimisers of ``points``; the worst is the
+# finding.
+DESIGN_POINTS = 64
+DESIGN_STATES = 64
+REFINE = 1
+
+
+def draw_design(data, mdp: LinearMDP, x_drawn: int, a_drawn: np.ndarray, states=None):
+    """(x (n,), a (n, m)): the drawn pair first, then DESIGN_POINTS scrambled-Sobol actions at
+    each of ``states`` (default every state; at most DESIGN_STATES of them, the drawn one
+    included), from a seed drawn from ``data`` (so Hypothesis replays and shrinks it)."""
+    seed = data.draw(st.integers(0, 2**32 - 1), label="design seed")
+    rng = np.random.default_rng(seed)
+    states = np.arange(mdp.n_states) if states is None else np.asarray(states)
+    if len(states) > DESIGN_STATES:
+        others = rng.choice(states[states != x_drawn], DESIGN_STATES - 1, replace=False)
+        states = np.concatenate([[x_drawn], others])
+    design = design_actions(mdp.action_dim, DESIGN_POINTS, seed)
+    x = np.concatenate([[x_drawn], np.repeat(states, DESIGN_POINTS)])
+    a = np.concatenate([np.asarray(a_drawn)[None], np.tile(design, (len(states), 1))])
+    return x, a
+
+
+def worst_starts(scores: np.ndarray, x: np.ndarray, a: np.ndarray, k: int = REFINE):
+    """The ``k`` pairs with the largest scores (NaN counts as largest; ties: the first, so the
+    drawn pair at index 0 wins them): [(x, a)]."""
+    order = np.argsort(-np.nan_to_num(scores, nan=np.inf), kind="stable")[:k]
+    return [(int(x[i]), a[i]) for i in order]
