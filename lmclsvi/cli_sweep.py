@@ -41,8 +41,10 @@ def register_sweep(sub) -> None:
                     "Re-running the same sweep skips finished runs, so an interrupted sweep "
                     "(even kill -9) resumes where it stopped, losing only the runs in flight. "
                     "Presets: smoke (<1 min), demo, quick (<10 min on 2 cores), paper (the full "
-                    "study; its projected cost is printed first), testbed (the regret study on "
-                    "noisy far-optimum instances, 20-40 min on 2 cores) and testbed-smoke. The sweep-file format is in "
+                    "study; its projected cost is printed first), testbed-rl (the regret study "
+                    "on the RL test bed, pl-rotated, about 30 min on 2 cores), testbed (the "
+                    "bandit-like test bed, 20-40 min) and their -smoke versions, and "
+                    "testbed-rl-theory (theory mode there: hours). The sweep-file format is in "
                     "docs/theory.md (\"Sweeps, the results store, ...\") and in "
                     "lmclsvi/sweepfile.py.")
     sweep.add_argument("sweep", help="a preset name (lmclsvi.presets.PRESETS: smoke, demo, quick, "
