@@ -46,3 +46,19 @@ def _checkout_commands(monkeypatch):
     from lab import cli, store
     monkeypatch.setattr(cli, "metadata", _CHECKOUT)
     monkeypatch.setattr(store, "metadata", _CHECKOUT)
+
+
+@pytest.fixture
+def registered():
+    """Register families in this process for one test, then remove them: ``registered(family)``
+    returns the family's name."""
+    import synthetic_mdps as sm
+    names = []
+
+    def add(family):
+        sm.register_family(family)
+        names.append(family.name)
+        return family.name
+    yield add
+    for name in names:
+        sm.unregister_family(name)

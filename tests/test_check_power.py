@@ -21,17 +21,6 @@ from synthetic_mdps.testing.points import hessian_norms, pl_scores
 ex = pytest.importorskip("example_families", reason="make .venv/.installed-dev installs it")
 
 
-@pytest.fixture
-def registered():
-    names = []
-
-    def add(family):
-        sm.register_family(family)
-        names.append(family.name)
-        return family.name
-    yield add
-    for name in names:
-        sm.unregister_family(name)
 
 
 def _grid(m, n):

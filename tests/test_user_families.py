@@ -29,18 +29,6 @@ def _one_line_error(capsys):
     return err
 
 
-@pytest.fixture
-def registered():
-    """Register families in this process for one test, then remove them."""
-    names = []
-
-    def add(family):
-        sm.register_family(family)
-        names.append(family.name)
-        return family.name
-    yield add
-    for name in names:
-        sm.unregister_family(name)
 
 
 # ---------------------------------------------------------------------------------------------

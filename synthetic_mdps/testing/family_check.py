@@ -11,11 +11,11 @@ from hypothesis import strategies as st
 
 from ..core import InvalidMDPError
 from ..derived_map import FamilyDefect
-from .points import (Finding, _fmt, hessian_norms, lipschitz_limit, lipschitz_point, max_point,
-                     max_scores, pl_point, pl_scores, segment_starts, valid_point, valid_scores)
+from .points import (Finding, _fmt, lipschitz_point, max_point, max_scores, pl_point, pl_scores,
+                     valid_point, valid_scores)
 from .search import DEFAULT_EXAMPLES, SearchResult, search
 from .strategies import (_frozen, _instance, _plan, actions, draw_design, family_parameters,
-                         states, worst_starts)
+                         lipschitz_candidates, states, worst_starts)
 
 CLAIMS = ("valid", "maximum", "lipschitz", "pl")
 
@@ -144,12 +144,7 @@ class _ClaimDraws:
         x0 = data.draw(states(mdp), label="x")
         a0, b0 = data.draw(actions(mdp), label="a"), data.draw(actions(mdp), label="b")
         L = claimed_constant(mdp, "lipschitz", mdp.feature_map.lipschitz_bound(w), w)
-        x, a = draw_design(data, mdp, x0, a0)
-        # candidates: the segments from the drawn pair (``segment_starts``) and the design
-        seg = segment_starts(a0, b0)
-        xs = np.concatenate([np.full(len(seg), x0), x[1:]])
-        starts = np.concatenate([seg, a[1:]])
-        scores = hessian_norms(mdp, w, xs, starts) / lipschitz_limit(L[xs])
+        xs, starts, scores = lipschitz_candidates(data, mdp, w, L, x0, a0, b0)
         _, f = lipschitz_point(mdp, x0, w, float(L[x0]), a0, b0, refine=False)
         findings = [f._replace(where=f"{name}, {wtext}, x={x0}, {f.where}", cover=cover)]
         for xi, ai in worst_starts(scores, xs, starts):

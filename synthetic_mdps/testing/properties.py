@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..core import InvalidMDPError, LinearMDP
-from .points import (Finding, hessian_norms, lipschitz_limit, lipschitz_point, max_point,
-                     max_scores, pl_point, pl_scores, segment_starts, valid_point, valid_scores)
+from .points import (Finding, lipschitz_point, max_point, max_scores, pl_point, pl_scores,
+                     valid_point, valid_scores)
 from .search import SearchResult, search
-from .strategies import actions, draw_design, states, worst_starts
+from .strategies import actions, draw_design, lipschitz_candidates, states, worst_starts
 
 def _per_state(mdp: LinearMDP, name: str, value) -> np.ndarray:
     out = np.broadcast_to(np.asarray(value, dtype=np.float64), (mdp.n_states,))
@@ -75,12 +75,7 @@ def assert_gradient_lipschitz(mdp: LinearMDP, w, L, *, max_examples: int = 100,
     def evaluate(data):
         x0 = data.draw(states(mdp), label="x")
         a0, b0 = data.draw(actions(mdp), label="a"), data.draw(actions(mdp), label="b")
-        x, a = draw_design(data, mdp, x0, a0)
-        # candidates: the segments from the drawn pair (``segment_starts``) and the design
-        seg = segment_starts(a0, b0)
-        xs = np.concatenate([np.full(len(seg), x0), x[1:]])
-        starts = np.concatenate([seg, a[1:]])
-        scores = hessian_norms(mdp, w, xs, starts) / lipschitz_limit(L[xs])
+        xs, starts, scores = lipschitz_candidates(data, mdp, w, L, x0, a0, b0)
         _, f = lipschitz_point(mdp, x0, w, float(L[x0]), a0, b0, refine=False)
         findings = [f._replace(where=f"x={x0}, {f.where}")]
         for xi, ai in worst_starts(scores, xs, starts):

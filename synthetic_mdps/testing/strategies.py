@@ -14,7 +14,7 @@ from ..core import InvalidMDPError, LinearMDP
 from ..planning import optimal_values
 from ..registry import _family, family_params, make
 from ..derived_map import FamilyDefect
-from .points import design_actions
+from .points import design_actions, hessian_norms, lipschitz_limit, segment_starts
 
 # Size caps of drawn instances (a parameter's own range is used below its cap).
 SMALL = dict(n_states=4, feature_dim=8, action_dim=2, horizon=3)
@@ -146,6 +146,18 @@ def draw_design(data, mdp: LinearMDP, x_drawn: int, a_drawn: np.ndarray, states=
     x = np.concatenate([[x_drawn], np.repeat(states, DESIGN_POINTS)])
     a = np.concatenate([np.asarray(a_drawn)[None], np.tile(design, (len(states), 1))])
     return x, a
+
+
+def lipschitz_candidates(data, mdp: LinearMDP, w: np.ndarray, L: np.ndarray, x_drawn: int,
+                         a_drawn: np.ndarray, b_drawn: np.ndarray):
+    """Where the L search looks: the segments from the drawn pair (``segment_starts``) at the
+    drawn state, then the design (``draw_design``) at every state, each scored by its Hessian
+    norm over the limit of L(x) (S,): (x (n,), starts (n, m), scores (n,))."""
+    x, a = draw_design(data, mdp, x_drawn, a_drawn)
+    seg = segment_starts(a_drawn, b_drawn)
+    xs = np.concatenate([np.full(len(seg), x_drawn), x[1:]])
+    starts = np.concatenate([seg, a[1:]])
+    return xs, starts, hessian_norms(mdp, w, xs, starts) / lipschitz_limit(L[xs])
 
 
 def worst_starts(scores: np.ndarray, x: np.ndarray, a: np.ndarray, k: int = REFINE):
