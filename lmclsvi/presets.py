@@ -2,7 +2,9 @@
 worked example of that format.
 
 * ``smoke``: under a minute; for checks.
-* ``demo``: what ``make demo`` runs (a few minutes on 2 cores): figure 1's comparison.
+* ``demo``: what ``make demo`` runs (a minute or two on 2 cores): the RL test bed's T study
+  at 2 instances x 2 seeds x 4000 episodes, Algorithm 3 against greedy, eps-greedy, the
+  bandit-only control and random.
 * ``quick``: under 10 minutes on 2 cores with 2 workers; every theory figure at small scale.
 * ``paper``: the full study (sweeps over T, d and H for Algorithm 3 and every baseline, the
   t* ablation, chains vs burn-in, PL vs multimodal); its projected cost is printed first.
@@ -14,8 +16,8 @@ worked example of that format.
   that never explores: pl-curved with Bernoulli rewards and every optimum 0.7 away from the box
   centre the agents start at, 8 instances x 4 seeds per setting, K = 64,000 (the T study,
   every agent), theory mode under each reading of beta at K = 8000, and the d and H exponents
-  on budget-scaled hard instances. ``testbed-smoke``: its shape in under 2 minutes of CPU;
-  ``demo`` is a small T study on the same instances. As an RL instance this test bed is
+  on budget-scaled hard instances. ``testbed-smoke``: its shape in under 2 minutes of CPU.
+  As an RL instance this test bed is
   a bandit in disguise (its diagnostics, ``synthetic_mdps.hardness``); it is kept as "a
   bandit-like instance".
 * ``testbed-rl``: the T study on an RL instance, ``pl-rotated`` (the optimum depends on the
@@ -85,15 +87,6 @@ name = "T-theory"
 agents = [{{ agent = "lmc-lsvi", mode = "theory", beta_rule = {beta_rules}, lmc_steps_max = 1000000000, label = "theory" }}]
 """
 
-
-DEMO = f"""
-name = "demo"
-description = "Algorithm 3 against greedy, eps-greedy and random on the test bed's instances (pl-curved, Bernoulli rewards, optimum away from the start)"
-seeds = 2
-episodes = 1500
-mdp_seed = {{ range = [0, 2] }}
-""" + _testbed_t_study("""
-  { agent = "random" },""")
 
 QUICK = """
 name = "quick"
@@ -332,6 +325,22 @@ seeds = 4
 episodes = 64000
 mdp_seed = {{ range = [0, 8] }}
 """ + _theory_study(TESTBED_RL_MDP, None, '["sqrt", "literal", "proof"]')
+
+# What ``make demo`` runs: the RL test bed's T study at a small scale, with the agents that
+# show what it tests (the learner, the two that do not explore on purpose, the one that ignores
+# the future, and random).
+DEMO = f"""
+name = "demo"
+description = "Algorithm 3 against greedy, eps-greedy, the bandit-only control and random on the RL test bed's instances (pl-rotated, Bernoulli rewards)"
+seeds = 2
+episodes = 4000
+mdp_seed = {{ range = [0, 2] }}
+[[study]]
+name = "T"
+mdp = [{{ {TESTBED_RL_MDP} }}]
+agents = [{"".join(line + chr(10) for line in _RL_AGENTS.splitlines()
+                   if "certified" not in line and "exact-posterior" not in line)}]
+"""
 
 PRESETS = {"smoke": SMOKE, "demo": DEMO, "quick": QUICK, "paper": PAPER, "scaling": SCALING,
            "scaling-smoke": SCALING_SMOKE, "corner-trap": CORNER_TRAP, "testbed": TESTBED,
