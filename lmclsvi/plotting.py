@@ -89,6 +89,7 @@ def plot_cumulative_regret(results: Mapping[str, RunResult], path_without_ext: s
     written = []
     for ext in FORMATS:
         out = path.with_name(f"{path.name}.{ext}")
-        fig.savefig(out, dpi=130)
+        # no creation date in the PDF: the same figure is the same bytes
+        fig.savefig(out, dpi=130, metadata={"CreationDate": None} if ext == "pdf" else None)
         written.append(out)
     return written

@@ -231,3 +231,24 @@ def test_diversity_bad_store_or_run_is_one_line(tmp_path, capsys):
         assert main(["--run-id", "nope", "--store", str(store)]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and err.startswith("error: ") and msg in err, err
+
+
+def test_a_redrawn_figure_is_the_same_bytes(tmp_path):
+    """common.save writes no creation date into the PDF: the same figure drawn twice, a second
+    apart, gives identical files (a committed figure changes in git only when it changed)."""
+    import time
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from paper_figures.common import save
+
+    def draw(out):
+        fig, ax = plt.subplots()
+        ax.plot([1, 2, 3], [3, 1, 2])
+        paths = save(fig, out, "f")
+        plt.close(fig)
+        return [p.read_bytes() for p in paths]
+
+    first = draw(tmp_path / "a")
+    time.sleep(1.1)
+    assert draw(tmp_path / "b") == first
