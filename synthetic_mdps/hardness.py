@@ -296,6 +296,7 @@ def hardness(mdp: LinearMDP, plan: Plan | None = None,
     epsilon is outside [0, 1]."""
     if not 0.0 <= epsilon <= 1.0:
         raise InvalidMDPError(f"epsilon must be a number in [0, 1], got {epsilon!r}")
+    phi_u, quad_err = uniform_features(mdp)      # first: it refuses m > 3 before any planning
     plan = optimal_values(mdp) if plan is None else plan
     H, S, m = mdp.horizon, mdp.n_states, mdp.action_dim
     x1 = mdp.initial_state
@@ -306,7 +307,6 @@ def hardness(mdp: LinearMDP, plan: Plan | None = None,
     value = lambda table: float(policy_values(mdp, table)[0, x1])
     centre = value(np.zeros((H, S, m)))
     myopic = value(np.stack([mdp.feature_map.maximize(mdp.theta[h]).actions for h in range(H)]))
-    phi_u, quad_err = uniform_features(mdp)
     uniform = float(mixed_policy_values(mdp, np.zeros((H, S, m)), 1.0, phi_u)[0, x1])
     floor = float(mixed_policy_values(mdp, plan.actions, epsilon, phi_u)[0, x1])
     fixed, fixed_v = best_fixed_action(mdp)

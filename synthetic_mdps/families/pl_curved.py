@@ -124,6 +124,12 @@ def layout(d: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     return np.arange(d_s), triple, triple + 1, triple + 2
 
 
+def wrap_angle(delta, xp=np):
+    """An angle difference within (-2 pi, 2 pi) wrapped to [-pi, pi] (elementwise)."""
+    return xp.where(delta > math.pi, delta - 2 * math.pi,
+                    xp.where(delta < -math.pi, delta + 2 * math.pi, delta))
+
+
 class ArcFeatures(FeatureMap):
     """``phi = s_x sigma(x) + (1 - s_x)/m sum_i arc_i(a_i)``; see the module docstring.
 
@@ -141,16 +147,21 @@ class ArcFeatures(FeatureMap):
         self.n_states, self.feature_dim = state_part.shape
         self.action_dim = centre.shape[0]
 
+    def turn_at(self, x, xp=np):
+        """The angle of each arc's middle at states ``x``: (m,), the same in every state
+        (``pl-rotated`` turns it per state)."""
+        return xp.asarray(self.arc_turn)
+
     def features(self, x, a, xp=np):
         # + c0 of exactly 0.0 changes no bit: o = 0 gives the untouched family.
-        angle = self.half_width * a + xp.asarray(self.arc_turn)              # (..., m)
+        angle = self.half_width * a + self.turn_at(x, xp)                    # (..., m)
         arcs = (xp.asarray(self.centre) + xp.cos(angle)[..., None] * xp.asarray(self.u1)
                 + xp.sin(angle)[..., None] * xp.asarray(self.u2))            # (..., m, d)
         psi = arcs.sum(axis=-2) / self.action_dim
         return xp.asarray(self.state_part)[x] + xp.asarray(self.scale)[x][..., None] * psi
 
     def jacobian(self, x, a):
-        angle = self.half_width * a + self.arc_turn
+        angle = self.half_width * a + self.turn_at(x)
         d_arc = self.half_width * (-np.sin(angle)[..., None] * self.u1
                                    + np.cos(angle)[..., None] * self.u2)     # (..., m, d)
         return (self.scale[x][..., None, None] * d_arc / self.action_dim).swapaxes(-1, -2)
@@ -164,9 +175,7 @@ class ArcFeatures(FeatureMap):
         """delta_i = omega_i - c0 wrapped to [-pi, pi]: w's angle from the arc's middle, (m,).
         (Subtracting c0 = 0 and skipping the wrap keeps omega's bits when o = 0.)"""
         omega, _ = self.angles(w, xp)
-        delta = omega - xp.asarray(self.arc_turn)
-        return xp.where(delta > math.pi, delta - 2 * math.pi,
-                        xp.where(delta < -math.pi, delta + 2 * math.pi, delta))
+        return wrap_angle(omega - xp.asarray(self.arc_turn), xp)
 
     def amplitudes(self, w, x=None, xp=np):
         """rho_i(x) = (1 - s_x) R_i / m: (S, m) (or at states ``x``)."""

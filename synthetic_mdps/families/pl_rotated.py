@@ -87,7 +87,7 @@ import math
 import numpy as np
 
 from ..core import ActionMaximum, InvalidMDPError, LinearMDP, Param, rounding_error, size_params
-from .pl_curved import ArcFeatures, layout
+from .pl_curved import ArcFeatures, layout, wrap_angle
 
 NAME = "pl-rotated"
 PARAMS: dict[str, Param] = {
@@ -120,25 +120,14 @@ class RotatedArcFeatures(ArcFeatures):
 
     claims_pl = True
 
-    def features(self, x, a, xp=np):
-        angle = self.half_width * a + xp.asarray(self.arc_turn)[x]              # (..., m)
-        arcs = (xp.asarray(self.centre) + xp.cos(angle)[..., None] * xp.asarray(self.u1)
-                + xp.sin(angle)[..., None] * xp.asarray(self.u2))                # (..., m, d)
-        psi = arcs.sum(axis=-2) / self.action_dim
-        return xp.asarray(self.state_part)[x] + xp.asarray(self.scale)[x][..., None] * psi
-
-    def jacobian(self, x, a):
-        angle = self.half_width * a + self.arc_turn[x]
-        d_arc = self.half_width * (-np.sin(angle)[..., None] * self.u1
-                                   + np.cos(angle)[..., None] * self.u2)         # (..., m, d)
-        return (self.scale[x][..., None, None] * d_arc / self.action_dim).swapaxes(-1, -2)
+    def turn_at(self, x, xp=np):
+        """c_{x,i}: (..., m) at states ``x`` (..., )."""
+        return xp.asarray(self.arc_turn)[x]
 
     def arc_angles(self, w, x=None, xp=np):
         """delta_i(x) = omega_i - c_{x,i} wrapped to [-pi, pi]: (S, m), or (..., m) at ``x``."""
         omega, _ = self.angles(w, xp)
-        delta = omega - xp.asarray(self.arc_turn)[self._states(x, xp)]
-        return xp.where(delta > math.pi, delta - 2 * math.pi,
-                        xp.where(delta < -math.pi, delta + 2 * math.pi, delta))
+        return wrap_angle(omega - self.turn_at(self._states(x, xp), xp), xp)
 
     def maximize_actions(self, w, xp=np):
         """The closed-form argmax (S, m), one row per state, array-generic (runs inside an
