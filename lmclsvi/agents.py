@@ -88,7 +88,14 @@ class AgentState(NamedTuple):
 
 
 class EpisodeOutput(NamedTuple):
-    """Per-episode record: regret and the diagnostics of each step h (arrays (H,))."""
+    """Per-episode record: regret and the diagnostics of each step h (arrays (H,)).
+
+    ascent_gap, ascent_gap_max: the ascent's optimisation gap, the mean and the max over
+    (h, x) of max_a Q_h^k(x, a) - Q_h^k(x, a_{h,t*}(x)) on the unclipped phi^T w of the
+    sampled w (scalars; exact: the family's certified argmax). Recorded for the agents whose
+    row names the weights they ascend (``AgentKind.ascended``) on families whose certified
+    argmax runs in the program (``LinearEnv.maximizes_in_program``); None otherwise.
+    """
 
     regret: jax.Array
     lmc_steps: jax.Array
@@ -97,6 +104,8 @@ class EpisodeOutput(NamedTuple):
     ascent_steps: jax.Array
     lmc_capped: jax.Array
     policy: jax.Array | None
+    ascent_gap: jax.Array | None = None
+    ascent_gap_max: jax.Array | None = None
 
 
 class StepOutput(NamedTuple):
@@ -108,6 +117,7 @@ class StepOutput(NamedTuple):
     ascent_steps: jax.Array
     lmc_capped: jax.Array
     finite: jax.Array           # eta in the stable range and every iterate finite
+    ascent_gap: jax.Array | None  # (S,) the ascent's exact gap per state, or None
 
 
 def _ridge_mean(s: StepInputs):
@@ -181,6 +191,8 @@ class AgentKind(NamedTuple):
     mode needs Prop. C.3's t* (a family with analytic PL constants). rule: its greedy/target
     rule. bootstraps: its regression targets are r + V_{h+1}^k(x') (Eq. 17); False regresses
     the immediate reward r alone at every step (a bandit learner that ignores the future).
+    ascended: StepInputs -> (d,) the weights whose Q its committed actions ascend, for the
+    optimisation-gap diagnostic (``EpisodeOutput.ascent_gap``); None: not recorded.
     """
 
     samples_lmc: bool
@@ -188,11 +200,12 @@ class AgentKind(NamedTuple):
     ascends: bool
     rule: Callable
     bootstraps: bool = True
+    ascended: Callable | None = None
 
 
 AGENT_KINDS: dict[str, AgentKind] = {
     "lmc-lsvi": AgentKind(samples_lmc=True, many_chains=False, ascends=True,
-                          rule=greedy_on_sample),
+                          rule=greedy_on_sample, ascended=lambda s: s.chains[0]),
     "lmc-lsvi-exact": AgentKind(samples_lmc=True, many_chains=False, ascends=False,
                                 rule=certified_on_sample),
     "lsvi-ucb": AgentKind(samples_lmc=False, many_chains=False, ascends=True,
@@ -249,6 +262,13 @@ def make_agent(env: LinearEnv, cfg: AgentConfig, consts: Constants, v_star: floa
                           jnp.array([-1, -1]))
 
     greedy = make_greedy(env, consts, search, t_star)
+    records_gap = kind.ascended is not None and env.maximizes_in_program
+
+    def ascent_gap(inputs: StepInputs, actions):
+        """(S,) max_a phi(x, a)^T w - phi(x, a_x)^T w for the weights the rule ascended."""
+        w = kind.ascended(inputs)
+        _, best = greedy.certified(w)
+        return best - env.features(greedy.states, actions) @ w
 
     def backward_step(v_next, h, key, state: AgentState):
         k_lmc, k_init, k_coin, k_pick, k_rand = jax.random.split(jax.random.fold_in(key, h), 5)
@@ -268,7 +288,8 @@ def make_agent(env: LinearEnv, cfg: AgentConfig, consts: Constants, v_star: floa
         inputs = StepInputs(h, chains, gram, targets, starts, explore, k_pick, k_rand)
         actions, v = kind.rule(greedy, inputs)
         out = StepOutput(actions, chains, J, kappa, eta, t_star[h], capped,
-                         stable & jnp.all(jnp.isfinite(chains)))
+                         stable & jnp.all(jnp.isfinite(chains)),
+                         ascent_gap(inputs, actions) if records_gap else None)
         return v, out
 
     def plan(state: AgentState, key):
@@ -289,9 +310,12 @@ def make_agent(env: LinearEnv, cfg: AgentConfig, consts: Constants, v_star: floa
         diverged_at = jnp.where(newly, jnp.array([k + 1, first_bad + 1]), state.diverged_at)
         new_state = AgentState(regression.add_episode(state.data, phis, rewards, xs[1:], k),
                                jnp.swapaxes(outs.chains, 0, 1), policy, diverged_at)
+        gap = outs.ascent_gap                                              # (H, S) or None
         output = EpisodeOutput(regret, outs.lmc_steps, outs.condition_number, outs.lmc_step_size,
                                outs.ascent_steps, jnp.any(outs.lmc_capped),
-                               policy if record_policies else None)
+                               policy if record_policies else None,
+                               None if gap is None else jnp.mean(gap),
+                               None if gap is None else jnp.max(gap))
         return new_state, output
 
     def episode(state: AgentState, key, k):

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional
+from typing import Optional, Union
 
 from lab import validation as v
 from .action_search import INITS, METHODS
@@ -32,6 +32,9 @@ THEORY_FIXED = ("regularization", "lmc_step_size", "lmc_steps", "inverse_tempera
 PROGRAM_FIELDS = ("agent", "lmc_sampler", "n_chains", "ascent_method", "ascent_starts")
 # What tuned mode uses for a field left at None (theory mode uses the paper's rules instead).
 TUNED_DEFAULTS = {"regularization": 1.0, "inverse_temperature": 10.0, "ascent_steps": 50}
+# ``ascent_steps = PROP_C3`` in tuned mode: t* by Prop. C.3's rule for the instance's L / mu
+# (the theory mode's t*), with every other constant tuned.
+PROP_C3 = "prop-c3"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,8 +68,10 @@ class AgentConfig:
             "sqrt" (1/sqrt(beta) = H sqrt(d) C_delta), "literal" (1/beta = H sqrt(d) C_delta)
             or "proof" (1/sqrt(beta) = 10 H sqrt(d) C_delta + 8/3, the proof's value).
         ascent_method: "gradient" (projected gradient ascent, Eq. 24) or "adam".
-        ascent_steps: t* (integer >= 0); None: Prop. C.3's t* in theory mode (needs the
-            family's PL constants; often 0, see ``theory``), 50 in tuned mode.
+        ascent_steps: t* (integer >= 0), or "prop-c3" in tuned mode: Prop. C.3's t* per step
+            for the instance's L / mu, capped at ascent_steps_max (needs the family's PL
+            constants, like theory mode); None: Prop. C.3's t* in theory mode (often 0, see
+            ``theory``), 50 in tuned mode.
         ascent_steps_max: cap on the Prop. C.3 t* (integer >= 0).
         ascent_step_size: gradient step (> 0); None: 1/L from the family's analytic L;
             1.0 is the paper's unit step of Eq. 24.
@@ -90,7 +95,7 @@ class AgentConfig:
     delta: float = 0.5
     beta_rule: str = "sqrt"
     ascent_method: str = "gradient"
-    ascent_steps: Optional[int] = None
+    ascent_steps: Union[int, str, None] = None
     ascent_steps_max: int = 1000
     ascent_step_size: Optional[float] = None
     ascent_init: str = "previous"
@@ -115,7 +120,11 @@ class AgentConfig:
         lo = 1.0 / (2.0 * math.sqrt(2.0 * math.e * math.pi))
         v.in_range("", "delta", self.delta, lo, 1.0, lo_open=True, hi_open=True,
                    shown=f"({lo:.4f}, 1)", why="(Theorem C.10)")
-        v.integer("", "ascent_steps", self.ascent_steps, 0, optional=True)
+        t_star = self.ascent_steps
+        if t_star != PROP_C3 and t_star is not None and not (
+                isinstance(t_star, int) and not isinstance(t_star, bool) and t_star >= 0):
+            raise ConfigError(f"ascent_steps must be an integer >= 0, {PROP_C3!r} (Prop. C.3's "
+                              f"t*) or None, got {t_star!r}")
         v.integer("", "ascent_steps_max", self.ascent_steps_max, 0)
         v.positive("", "ascent_step_size", self.ascent_step_size, optional=True)
         v.integer("", "ascent_starts", self.ascent_starts, 1)
@@ -135,6 +144,11 @@ class AgentConfig:
                 raise v.ConfigError("ascent_method must be 'gradient' in mode='theory' "
                                     "(Prop. C.3 is about gradient ascent)")
 
+    @property
+    def prop_c3_ascent(self) -> bool:
+        """Whether t* follows Prop. C.3's rule (theory mode, or ``ascent_steps="prop-c3"``)."""
+        return self.mode == "theory" or self.ascent_steps == PROP_C3
+
     def tuned(self, name: str):
         """Tuned mode's value of ``name``: the field, or ``TUNED_DEFAULTS[name]`` if None."""
         value = getattr(self, name)
@@ -153,10 +167,16 @@ class AgentConfig:
 
 
 def check_theory_applies(mdp, cfg: AgentConfig) -> None:
-    """Refuse theory mode where Prop. C.3's t* does not exist: a family without analytic PL
-    constants (``mdp.feature_map.claims_pl``). Needs no planning, so a sweep file checks it
-    before any store is created; ``runner.resolve_constants`` checks it again for the API."""
-    if cfg.mode == "theory" and not mdp.feature_map.claims_pl and AGENT_KINDS[cfg.agent].ascends:
+    """Refuse theory mode, or ``ascent_steps="prop-c3"``, where Prop. C.3's t* does not
+    exist: a family without analytic PL constants (``mdp.feature_map.claims_pl``). Needs no
+    planning, so a sweep file checks it before any store is created;
+    ``runner.resolve_constants`` checks it again for the API."""
+    ascends = AGENT_KINDS[cfg.agent].ascends
+    if cfg.ascent_steps == PROP_C3 and not mdp.feature_map.claims_pl and ascends:
+        raise ConfigError(
+            f"ascent_steps={PROP_C3!r} needs a family with analytic PL constants (one whose "
+            f"features claim PL), got {mdp.family!r}; give ascent_steps an integer >= 0")
+    if cfg.mode == "theory" and not mdp.feature_map.claims_pl and ascends:
         raise ConfigError(
             f"mode='theory' needs Prop. C.3's t*, i.e. a family with analytic PL constants "
             f"(pl-bump, pl-quadratic, pl-curved), got {mdp.family!r}; use mode='tuned' with "

@@ -79,6 +79,12 @@ class LinearEnv:
         env._set_sizes()
         return env
 
+    @property
+    def maximizes_in_program(self) -> bool:
+        """Whether ``maximize`` is a closed form inside the program (no host callback), so a
+        diagnostic can afford it at every step of every episode."""
+        return getattr(self.feature_map, "maximize_actions", None) is not None
+
     def maximize(self, w):
         """The family's certified argmax of a -> phi(x, a)^T w for every state: actions (S, m).
 

@@ -27,11 +27,19 @@ worked example of that format.
   exact-law sampler. ``testbed-rl-smoke``: its shape in minutes. ``testbed-rl-theory``:
   theory mode there under each reading of beta_K, K = 64,000.
 
-The scaling presets are written in ``presets_scaling`` (its docstring explains their choices).
+* ``assumptions``: what Theorem C.10's two assumptions buy on the RL test bed: t* against
+  Prop. C.3's value and the ascent's start rule, with the ascent's exact optimisation gap.
+  ``assumptions-smoke``: its shape in minutes.
+
+The scaling presets are written in ``presets_scaling``, the RL test bed's and the assumption
+studies in ``presets_rl`` (their docstrings explain their choices).
 """
 
 from __future__ import annotations
 
+from .presets_rl import (ASSUMPTIONS, ASSUMPTIONS_SMOKE, TESTBED_RL, TESTBED_RL_MDP,
+                         TESTBED_RL_REQUIRES, TESTBED_RL_SMOKE, TESTBED_RL_THEORY, _RL_AGENTS,
+                         theory_study)
 from .presets_scaling import SCALING, SCALING_SMOKE
 from .sweepfile import Sweep, load
 
@@ -74,18 +82,6 @@ agents = [
 ]
 """
 
-
-
-def _theory_study(mdp: str, episodes: int | None, beta_rules: str) -> str:
-    """A "T-theory" study: Algorithm 3 in theory mode on ``mdp`` (a TOML inline table's
-    body), exact-law sampler, J_k uncapped, under ``beta_rules`` (a TOML value)."""
-    length = "" if episodes is None else f"episodes = {episodes}\n"
-    return f"""
-[[study]]            # theory mode, exact-law sampler, J_k uncapped, under each reading of beta_K
-name = "T-theory"
-{length}mdp = [{{ {mdp} }}]
-agents = [{{ agent = "lmc-lsvi", mode = "theory", beta_rule = {beta_rules}, lmc_steps_max = 1000000000, label = "theory" }}]
-"""
 
 
 QUICK = """
@@ -226,7 +222,7 @@ mdp_seed = {{ range = [0, 8] }}
   { agent = "lmc-lsvi-optimistic", n_chains = 4, lmc_steps = 20, ascent_steps = 20, inverse_temperature = 2.0, label = "optimistic, 4 chains (beta = 2)" },
   { agent = "lmc-lsvi-exact", lmc_steps = 20, inverse_temperature = 2.0, label = "certified argmax (beta = 2)" },""",
                        "            # exponent in T and the crossover: Algorithm 3 first") + \
-    _theory_study(TESTBED_MDP, 8000, '["sqrt", "literal", "proof"]')
+    theory_study(TESTBED_MDP, 8000, '["sqrt", "literal", "proof"]')
 
 def _budget_studies(budgets, dims, horizons, instances="{ range = [0, 8] }"):
     """The d and H studies on ``lower-bound`` (its docstring): one study per budget K, with the
@@ -267,64 +263,7 @@ description = "the test bed's shape in under 2 minutes of CPU"
 seeds = 2
 episodes = 1000
 mdp_seed = {{ range = [0, 2] }}
-""" + _testbed_t_study() + _theory_study(TESTBED_MDP, 300, '"sqrt"') + _budget_studies((400,), (5, 9), (5, 10), instances="{ range = [0, 2] }")
-
-# The RL test bed's instance: pl-rotated at its defaults (d = 5, one arc, S = 11, H = 5), with
-# Bernoulli rewards. On mdp seeds 0-7 (synthetic_mdps.hardness; tests/test_pl_rotated.py checks
-# each against TESTBED_RL_REQUIRES) a*_h(x) spreads by 1.12-1.43 over states at every h, with
-# 35-65% of its coordinates positive per instance, and per episode always-centre loses
-# 10.7-15.7% of V*_1, the myopic policy 11.2-16.4%, the best fixed action found 9.7-14.6% and
-# the best per-step action found 8.0-12.6%. beta = 1 / (2 s^2) with s^2 = 0.24 the targets'
-# variance under the optimal policy (Bernoulli rewards plus the spread of V*_{h+1}(x'),
-# averaged over steps, mdp seeds 0-2): beta = 2.
-TESTBED_RL_MDP = 'family = "pl-rotated", reward_noise = "bernoulli"'
-# Fractions of V*_1 (and the spread) every instance of the RL test bed must reach: the losses
-# of the policies that ignore the state (best fixed, best per-step: the best found), the future
-# (myopic) or exploration (always-centre).
-TESTBED_RL_REQUIRES = {"always_centre": 0.10, "myopic": 0.10, "best_fixed": 0.09,
-                       "best_per_step": 0.075, "spread_min": 0.5}
-_RL_AGENTS = """
-  { agent = "lmc-lsvi", lmc_steps = 20, ascent_steps = 20, inverse_temperature = 2.0, label = "Alg. 3 (J = 20, beta = 2)" },
-  { agent = "lmc-lsvi-exact", lmc_steps = 20, inverse_temperature = 2.0, label = "certified argmax (J = 20)" },
-  { agent = "lmc-lsvi-exact", lmc_steps = 200, inverse_temperature = 2.0, label = "certified argmax (J = 200)" },
-  { agent = "lmc-lsvi-exact", lmc_sampler = "posterior", inverse_temperature = 2.0, label = "exact-posterior TS (J = inf)" },
-  { agent = "bandit-ts", lmc_sampler = "posterior", inverse_temperature = 2.0, label = "bandit-only TS" },
-  { agent = "eps-greedy", ascent_steps = 20, label = "eps-greedy (0.1)" },
-  { agent = "eps-greedy", ascent_steps = 20, epsilon = 0.0, label = "greedy (eps = 0)" },
-  { agent = "random" },
-"""
-
-
-def _testbed_rl(name: str, description: str, seeds: int, episodes: int, instances: int) -> str:
-    return f"""
-name = "{name}"
-description = "{description}"
-seeds = {seeds}
-episodes = {episodes}
-mdp_seed = {{ range = [0, {instances}] }}
-[[study]]
-name = "T"
-mdp = [{{ {TESTBED_RL_MDP} }}]
-agents = [{_RL_AGENTS}]
-"""
-
-
-TESTBED_RL = _testbed_rl(
-    "testbed-rl", "the regret study on an RL instance (pl-rotated: a state-dependent optimum, "
-    "a losing myopic policy, no fixed action near optimal), K = 64,000, every agent and the "
-    "bandit-only control", 4, 64000, 8)
-TESTBED_RL_SMOKE = _testbed_rl("testbed-rl-smoke", "the RL test bed's shape in minutes", 2,
-                               1000, 2)
-# Theory mode on the RL test bed, one task per reading of beta_K (exact-law sampler, J_k
-# uncapped): Prop. C.3's t* is 140-289 steps there (L / mu up to 92), and beta_K is 3e-4
-# ("sqrt"), 2e-2 ("literal") and 2e-6 ("proof") at K = 64,000.
-TESTBED_RL_THEORY = f"""
-name = "testbed-rl-theory"
-description = "theory mode on the RL test bed under each reading of beta_K, K = 64,000"
-seeds = 4
-episodes = 64000
-mdp_seed = {{ range = [0, 8] }}
-""" + _theory_study(TESTBED_RL_MDP, None, '["sqrt", "literal", "proof"]')
+""" + _testbed_t_study() + theory_study(TESTBED_MDP, 300, '"sqrt"') + _budget_studies((400,), (5, 9), (5, 10), instances="{ range = [0, 2] }")
 
 # What ``make demo`` runs: the RL test bed's T study at a small scale, with the agents that
 # show what it tests (the learner, the two that do not explore on purpose, the one that ignores
@@ -345,7 +284,8 @@ agents = [{"".join(line + chr(10) for line in _RL_AGENTS.splitlines()
 PRESETS = {"smoke": SMOKE, "demo": DEMO, "quick": QUICK, "paper": PAPER, "scaling": SCALING,
            "scaling-smoke": SCALING_SMOKE, "corner-trap": CORNER_TRAP, "testbed": TESTBED,
            "testbed-smoke": TESTBED_SMOKE, "testbed-rl": TESTBED_RL,
-           "testbed-rl-smoke": TESTBED_RL_SMOKE, "testbed-rl-theory": TESTBED_RL_THEORY}
+           "testbed-rl-smoke": TESTBED_RL_SMOKE, "testbed-rl-theory": TESTBED_RL_THEORY,
+           "assumptions": ASSUMPTIONS, "assumptions-smoke": ASSUMPTIONS_SMOKE}
 
 
 def preset(name: str) -> Sweep:

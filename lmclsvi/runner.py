@@ -53,8 +53,10 @@ class RunResult:
 
     regret: (n_seeds, K) exact per-episode regret V*_1(x_1) - V^{pi_k}_1(x_1).
     diagnostics: name -> (n_seeds, K, H) for lmc_steps (J_k), condition_number (kappa_k),
-        lmc_step_size (eta_k), ascent_steps (t*); lmc_capped (n_seeds, K); and the scalars
-        inverse_temperature (beta) and regularization (lambda).
+        lmc_step_size (eta_k), ascent_steps (t*); lmc_capped (n_seeds, K); ascent_gap and
+        ascent_gap_max (n_seeds, K), the ascent's exact optimisation gap per episode, where
+        recorded (``agents.EpisodeOutput``); and the scalars inverse_temperature (beta) and
+        regularization (lambda).
     policies: (n_seeds, K, H, S, m) when recorded, else None.
     v_star: V*_1(x_1); gap_bound: its certified error.
     seconds: wall time of the episodes (compilation included).
@@ -100,25 +102,17 @@ class RunResult:
 def resolve_constants(mdp: LinearMDP, cfg: AgentConfig, n_episodes: int, plan=None) -> Constants:
     """The constants of this run: theory rules (``theory``) or the tuned values.
 
-    ``plan`` (``optimal_values(mdp)``) is only needed in theory mode; pass it when you have it.
+    ``plan`` (``optimal_values(mdp)``) is only needed for Prop. C.3's t* (theory mode, or
+    ``ascent_steps="prop-c3"``); pass it when you have it.
     """
     H, d = mdp.horizon, mdp.feature_dim
-    fm = mdp.feature_map
+    check_theory_applies(mdp, cfg)
+    t_star = (_prop_c3_ascent_steps(mdp, cfg, n_episodes, plan) if cfg.prop_c3_ascent
+              else np.full(H, cfg.tuned("ascent_steps"), dtype=np.int64))
     if cfg.mode == "theory":
-        check_theory_applies(mdp, cfg)
-        if fm.claims_pl:
-            cond = pl_condition_number(mdp, plan if plan is not None else optimal_values(mdp))
-        else:
-            cond = 1.0
-        if not np.isfinite(cond):
-            raise ConfigError(f"mode='theory': the PL sign condition fails for some optimal Q*_h "
-                              f"of this {mdp.family} instance, so Prop. C.3's t* is undefined; "
-                              f"use mode='tuned' with ascent_steps")
-        t_star = theory.ascent_steps(cond, H, n_episodes, d, cfg.ascent_steps_max)
         beta = theory.inverse_temperature(cfg.delta, H, n_episodes, d, cfg.beta_rule)
         lam, eta, J = 1.0, 0.0, 0                                      # 0: the rule
     else:
-        t_star = np.full(H, cfg.tuned("ascent_steps"), dtype=np.int64)
         lam, beta = cfg.tuned("regularization"), cfg.tuned("inverse_temperature")
         eta, J = cfg.lmc_step_size or 0.0, cfg.lmc_steps or 0
     return Constants(regularization=float(lam), inverse_temperature=float(beta),
@@ -129,6 +123,22 @@ def resolve_constants(mdp: LinearMDP, cfg: AgentConfig, n_episodes: int, plan=No
                      epsilon=float(cfg.epsilon), ascent_init=start_rule(cfg.ascent_init),
                      ascent_step_size=float(cfg.ascent_step_size or 0.0),
                      adam_learning_rate=float(cfg.adam_learning_rate))
+
+
+def _prop_c3_ascent_steps(mdp: LinearMDP, cfg: AgentConfig, n_episodes: int, plan) -> np.ndarray:
+    """Prop. C.3's t* per step, (H,) ints capped at ``ascent_steps_max``, from the instance's
+    L / mu at its optimal Q*_h (``pl_condition_number``; 1 for a family without PL constants,
+    where theory mode's agents do not ascend)."""
+    if mdp.feature_map.claims_pl:
+        cond = pl_condition_number(mdp, plan if plan is not None else optimal_values(mdp))
+    else:
+        cond = 1.0
+    if not np.isfinite(cond):
+        raise ConfigError(f"Prop. C.3's t* is undefined: the PL sign condition fails for some "
+                          f"optimal Q*_h of this {mdp.family} instance; give ascent_steps an "
+                          f"integer in mode='tuned'")
+    return theory.ascent_steps(cond, mdp.horizon, n_episodes, mdp.feature_dim,
+                               cfg.ascent_steps_max)
 
 
 def _ucb_beta(cfg: AgentConfig, H: int, d: int, K: int) -> float:
@@ -363,6 +373,9 @@ def _run_batch(mdps, cfg, n_episodes, seeds, record_policies, progress, use_jit,
                                   "MDP is invalid")
         diagnostics = {name: cat_j(name) for name in DIAGNOSTICS}
         diagnostics["lmc_capped"] = cat_j("lmc_capped")
+        if outputs[0].ascent_gap is not None:
+            diagnostics["ascent_gap"] = cat_j("ascent_gap")
+            diagnostics["ascent_gap_max"] = cat_j("ascent_gap_max")
         diagnostics["inverse_temperature"] = consts[j].inverse_temperature
         diagnostics["regularization"] = consts[j].regularization
         policies = cat_j("policy") if record_policies else None

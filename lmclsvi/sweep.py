@@ -4,7 +4,8 @@ Executors (``run_sweep(..., executor=...)``):
 
 * ``local`` (default): tasks across ``workers`` processes (spawned, so each has its own JAX
   runtime; ``workers=1`` runs in this process), every task's seeds vmapped in one program;
-  the tasks that share a compiled program go to one worker together, which compiles it once.
+  the tasks that share a compiled program go to one worker together, which compiles it once
+  (a group larger than the number of workers is dealt over them: ``program_jobs``).
 * ``ray``: the same tasks as Ray remote calls on a cluster (``ray start --head`` on one
   machine, ``--address`` from any other; without an address a local Ray instance starts).
 
@@ -30,6 +31,7 @@ from .results import RunRecord, Store
 from .sweepfile import Sweep, Task
 
 __all__ = ["EXECUTORS", "check_executor", "execute_task", "execute_tasks", "program_groups",
+           "program_jobs",
            "pending_tasks", "run_sweep", "projected_cost", "check_budget"]
 
 
@@ -66,6 +68,12 @@ def execute_tasks(tasks: list[Task]) -> list[list[RunRecord]]:
     return [execute_task(t) for t in tasks]
 
 
+def _chain_task(job: tuple[tuple[Task, ...], int]) -> list[RunRecord]:
+    """``execute_task`` of task ``i`` of a chain ``job = (tasks, i)``."""
+    chain, i = job
+    return execute_task(chain[i])
+
+
 def program_groups(tasks: list[Task]) -> list[list[Task]]:
     """``tasks`` grouped by the compiled program they run (``runner.program_key``), groups in
     the order of their first task."""
@@ -76,6 +84,19 @@ def program_groups(tasks: list[Task]) -> list[list[Task]]:
         key = (program_key(t.make_mdp(), t.make_config()), len(t.batch))
         groups.setdefault(key, []).append(t)
     return list(groups.values())
+
+
+def program_jobs(tasks: list[Task], workers: int) -> list[list[Task]]:
+    """The jobs of a sweep: each program group (``program_groups``) dealt round-robin into
+    up to ``workers`` jobs, so that a study whose agents all share one program (a grid over
+    t*, say) keeps every worker busy instead of queueing on one, at the price of compiling
+    that program once per job rather than once. Round-robin mixes the grid's cheap and
+    costly settings in every job. Jobs in the groups' order, a group's jobs together."""
+    jobs = []
+    for group in program_groups(tasks):
+        n = max(1, min(int(workers), len(group)))
+        jobs.extend(group[i::n] for i in range(n))
+    return jobs
 
 
 def pending_tasks(sweep: Sweep, store: Store) -> list[Task]:
@@ -107,15 +128,20 @@ def run_sweep(sweep: Sweep, store: StoreArg, executor: str = "local", workers: i
             with tqdm(total=len(mine), disable=not progress, unit="task",
                       desc=f"sweep {sweep.name} ({sweep.n_runs} runs, "
                            f"{len(sweep.tasks) - len(mine)} tasks stored or claimed)") as bar:
-                def stored(group: list[Task], results: list[list[RunRecord]]) -> None:
-                    for task, records in zip(group, results):
-                        store.add_task(records)
-                        bar.update(1)
-                        if on_task is not None:
-                            on_task(task)
-                # One job per compiled program, so no two workers compile the same one.
-                execute(program_groups(list(mine.values())), execute_tasks, stored, executor,
-                        workers, address)
+                def stored(job: tuple[tuple[Task, ...], int], records: list[RunRecord]):
+                    """Store the job's task; the next task of its chain is the follow-up
+                    job, which the executor hands to the next free worker first (so the
+                    worker that compiled the chain's program usually runs it)."""
+                    chain, i = job
+                    store.add_task(records)
+                    bar.update(1)
+                    if on_task is not None:
+                        on_task(chain[i])
+                    return (chain, i + 1) if i + 1 < len(chain) else None
+                # One chain of tasks per job of ``program_jobs``, one task per call, so an
+                # interrupted sweep loses only the tasks in flight.
+                chains = [(tuple(job), 0) for job in program_jobs(list(mine.values()), workers)]
+                execute(chains, _chain_task, stored, executor, workers, address)
         return len(run_claimed(store, {t.config_hash: t for t in todo}, run))
 
 
@@ -171,7 +197,9 @@ def projected_cost(sweep: Sweep) -> str:
     for t in sweep.tasks:
         cfg, p = t.agent_config, t.mdp_params
         H, S = p.get("horizon", 10), p.get("n_states", 20)
-        steps = (cfg.get("ascent_steps") or 20) * S + (cfg.get("lmc_steps") or 200) * cfg.get("n_chains", 1)
+        t_star = cfg.get("ascent_steps")
+        t_star = 200 if t_star == "prop-c3" else (t_star or 20)      # Prop. C.3: ~100-300
+        steps = t_star * S + (cfg.get("lmc_steps") or 200) * cfg.get("n_chains", 1)
         per_episode = 0.7e-3 * (H / 10) * steps / (20 * 20 + 20)
         seconds += 10.0 + per_episode * t.n_episodes * t.n_runs
         seed_episodes += t.n_episodes * t.n_runs

@@ -94,6 +94,7 @@ class Hardness(NamedTuple):
     fixed_action: np.ndarray
     per_step_actions: np.ndarray
     quadrature_error: float
+    trapped_from_centre: float = float("nan")
 
     LOSSES = ("always_centre", "best_fixed", "best_per_step", "myopic", "uniform", "eps_floor")
 
@@ -104,7 +105,8 @@ class Hardness(NamedTuple):
                "spread": self.spread.tolist(), "positive_fraction": self.positive_fraction,
                "fixed_action": self.fixed_action.tolist(),
                "per_step_actions": self.per_step_actions.tolist(),
-               "quadrature_error": self.quadrature_error}
+               "quadrature_error": self.quadrature_error,
+               "trapped_from_centre": self.trapped_from_centre}
         for name in self.LOSSES:
             loss = getattr(self, name)
             out[name] = {"regret": loss.regret, "fraction": loss.fraction, "lower": loss.lower,
@@ -128,6 +130,9 @@ class Hardness(NamedTuple):
                 ("spread of a*_h(x) over states", f"min over h {self.spread.min():.3f}, "
                                                   f"max over h {self.spread.max():.3f}"),
                 ("a* coordinates above 0", f"{100 * self.positive_fraction:.0f}%")]
+        if np.isfinite(self.trapped_from_centre):
+            rows.append(("ascent from the centre under w*_h ends at a non-global maximum",
+                         f"{100 * self.trapped_from_centre:.0f}% of (h, x)"))
         return rows
 
 
@@ -288,6 +293,51 @@ def spread_over_states(plan: Plan) -> np.ndarray:
     return np.sqrt((diff ** 2).sum(axis=-1)).max(axis=(1, 2))
 
 
+# Grid of the exact uphill walk (``ascent_trap_fraction``) and the value gap it calls a trap.
+TRAP_GRID = 20_001
+TRAP_GAP = 1e-4
+
+
+def ascent_trap_fraction(mdp: LinearMDP, plan: Plan | None = None, start: float = 0.0,
+                         grid: int = TRAP_GRID, gap: float = TRAP_GAP) -> np.ndarray:
+    """(H, S) bool: where gradient ascent on a -> Q*_h(x, a) = phi(x, a)^T w*_h (unclipped)
+    from the action ``start`` ends at a maximum worse than the global one by more than ``gap``.
+
+    One action dimension (m = 1), where the limit of gradient ascent with a small step is
+    exact: the first point uphill of the start where Q' changes sign (or the box's end). It
+    is found on a ``grid``-point grid of [-1, 1] with the family's analytic gradient, and its
+    value compared with the grid's maximum (both within L h^2 / 8 of the true values, h the
+    grid step; ``gap`` is far above that for the built-in families). A family satisfying PL
+    gives False everywhere (ascent from any start reaches the global maximum).
+    Raises InvalidMDPError (one line) for m > 1."""
+    if mdp.action_dim != 1:
+        raise InvalidMDPError(f"ascent_trap_fraction is exact for one action dimension; this "
+                              f"{mdp.family} instance has action_dim = {mdp.action_dim}")
+    plan = optimal_values(mdp) if plan is None else plan
+    fm, S = mdp.feature_map, mdp.n_states
+    a = np.linspace(-1.0, 1.0, grid)
+    xs = np.broadcast_to(np.arange(S)[:, None], (S, grid))
+    acts = np.broadcast_to(a[None, :, None], (S, grid, 1))
+    i0 = int(np.argmin(np.abs(a - start)))
+    trapped = np.zeros((mdp.horizon, S), dtype=bool)
+    for h, w in enumerate(plan.Q_weights):
+        q = fm.q_value(xs, acts, w)                                           # (S, grid)
+        slope = fm.q_gradient(xs, acts, w)[..., 0]
+        for x in range(S):
+            if slope[x, i0] > 0:
+                down = np.nonzero(slope[x, i0:] <= 0)[0]
+                end = i0 + down[0] if down.size else grid - 1
+                reached = q[x, max(end - 1, i0):end + 1].max()
+            elif slope[x, i0] < 0:
+                down = np.nonzero(slope[x, :i0 + 1][::-1] >= 0)[0]
+                end = i0 - down[0] if down.size else 0
+                reached = q[x, end:min(end + 2, i0 + 1)].max()
+            else:
+                reached = q[x, i0]
+            trapped[h, x] = q[x].max() - reached > gap
+    return trapped
+
+
 def hardness(mdp: LinearMDP, plan: Plan | None = None,
              epsilon: float = DEFAULT_EPSILON) -> Hardness:
     """The exact hardness diagnostics of ``mdp`` (module docstring).
@@ -321,4 +371,6 @@ def hardness(mdp: LinearMDP, plan: Plan | None = None,
         best_fixed=_loss(v_star, fixed_v, lower),
         best_per_step=_loss(v_star, per_step_v, lower),
         spread=spread_over_states(plan), positive_fraction=float(np.mean(plan.actions > 0)),
-        fixed_action=fixed, per_step_actions=per_step, quadrature_error=quad_err)
+        fixed_action=fixed, per_step_actions=per_step, quadrature_error=quad_err,
+        trapped_from_centre=(float(ascent_trap_fraction(mdp, plan).mean()) if m == 1
+                             else float("nan")))

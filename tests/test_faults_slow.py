@@ -494,7 +494,7 @@ def test_a_ray_worker_killed_mid_task_costs_only_that_task(tmp_path, local_ray, 
     from lmclsvi.sweep import run_sweep
     from lmclsvi.sweepfile import load
     store = tmp_path / "ray.sqlite"
-    killer = WorkerKiller("execute_tasks", lambda: _stored_runs(store) >= after_runs)
+    killer = WorkerKiller("_chain_task", lambda: _stored_runs(store) >= after_runs)
     killer.start()
     with Store(store) as s:
         run_sweep(load(SWEEP), s, executor="ray", workers=2, progress=False)

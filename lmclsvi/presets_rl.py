@@ -1,0 +1,118 @@
+"""The presets on the RL test bed (``pl-rotated``, Bernoulli rewards) and the studies of what
+Theorem C.10's assumptions buy there, in the sweep-file format; ``theory_study``, the
+theory-mode study both test beds run.
+
+The assumption study (``assumptions``). Theorem C.10 keeps the O~(d^{3/2} H^{3/2} sqrt(T))
+rate with an *approximate* greedy step: t* projected-gradient steps of size 1/L under PL, with
+t* from Prop. C.3 (``theory.ascent_steps``: 0-300 steps per h on these instances, fewer at
+late h, where the value range is small against the per-episode tolerance). The "tstar" study
+runs Algorithm 3 (J = 20, beta = 2, as in the T study) at t* in {1, 2, 5, 20, 100} and at
+Prop. C.3's t* (``ascent_steps = "prop-c3"``), each from the previous episode's action and
+from the box centre, next to the certified argmax (the same sampler, the exact greedy step),
+8 instances x 4 seeds, K = 64,000. Every Algorithm 3 run records the ascent's exact
+optimisation gap per episode (``agents.EpisodeOutput.ascent_gap``).
+
+What the theorem predicts: the rate (a T-exponent of 0.5) holds at Prop. C.3's t*; what it
+does not say is that it breaks below it. What would refute it: an exponent above 0.5 (CI
+excluding it) at Prop. C.3's t*, or an optimisation gap there that does not fall with k.
+"""
+
+from __future__ import annotations
+
+def theory_study(mdp: str, episodes: int | None, beta_rules: str) -> str:
+    """A "T-theory" study: Algorithm 3 in theory mode on ``mdp`` (a TOML inline table's
+    body), exact-law sampler, J_k uncapped, under ``beta_rules`` (a TOML value)."""
+    length = "" if episodes is None else f"episodes = {episodes}\n"
+    return f"""
+[[study]]            # theory mode, exact-law sampler, J_k uncapped, under each reading of beta_K
+name = "T-theory"
+{length}mdp = [{{ {mdp} }}]
+agents = [{{ agent = "lmc-lsvi", mode = "theory", beta_rule = {beta_rules}, lmc_steps_max = 1000000000, label = "theory" }}]
+"""
+
+
+
+# The RL test bed's instance: pl-rotated at its defaults (d = 5, one arc, S = 11, H = 5), with
+# Bernoulli rewards. On mdp seeds 0-7 (synthetic_mdps.hardness; tests/test_pl_rotated.py checks
+# each against TESTBED_RL_REQUIRES) a*_h(x) spreads by 1.12-1.43 over states at every h, with
+# 35-65% of its coordinates positive per instance, and per episode always-centre loses
+# 10.7-15.7% of V*_1, the myopic policy 11.2-16.4%, the best fixed action found 9.7-14.6% and
+# the best per-step action found 8.0-12.6%. beta = 1 / (2 s^2) with s^2 = 0.24 the targets'
+# variance under the optimal policy (Bernoulli rewards plus the spread of V*_{h+1}(x'),
+# averaged over steps, mdp seeds 0-2): beta = 2.
+TESTBED_RL_MDP = 'family = "pl-rotated", reward_noise = "bernoulli"'
+# Fractions of V*_1 (and the spread) every instance of the RL test bed must reach: the losses
+# of the policies that ignore the state (best fixed, best per-step: the best found), the future
+# (myopic) or exploration (always-centre).
+TESTBED_RL_REQUIRES = {"always_centre": 0.10, "myopic": 0.10, "best_fixed": 0.09,
+                       "best_per_step": 0.075, "spread_min": 0.5}
+_RL_AGENTS = """
+  { agent = "lmc-lsvi", lmc_steps = 20, ascent_steps = 20, inverse_temperature = 2.0, label = "Alg. 3 (J = 20, beta = 2)" },
+  { agent = "lmc-lsvi-exact", lmc_steps = 20, inverse_temperature = 2.0, label = "certified argmax (J = 20)" },
+  { agent = "lmc-lsvi-exact", lmc_steps = 200, inverse_temperature = 2.0, label = "certified argmax (J = 200)" },
+  { agent = "lmc-lsvi-exact", lmc_sampler = "posterior", inverse_temperature = 2.0, label = "exact-posterior TS (J = inf)" },
+  { agent = "bandit-ts", lmc_sampler = "posterior", inverse_temperature = 2.0, label = "bandit-only TS" },
+  { agent = "eps-greedy", ascent_steps = 20, label = "eps-greedy (0.1)" },
+  { agent = "eps-greedy", ascent_steps = 20, epsilon = 0.0, label = "greedy (eps = 0)" },
+  { agent = "random" },
+"""
+
+
+def _testbed_rl(name: str, description: str, seeds: int, episodes: int, instances: int) -> str:
+    return f"""
+name = "{name}"
+description = "{description}"
+seeds = {seeds}
+episodes = {episodes}
+mdp_seed = {{ range = [0, {instances}] }}
+[[study]]
+name = "T"
+mdp = [{{ {TESTBED_RL_MDP} }}]
+agents = [{_RL_AGENTS}]
+"""
+
+
+TESTBED_RL = _testbed_rl(
+    "testbed-rl", "the regret study on an RL instance (pl-rotated: a state-dependent optimum, "
+    "a losing myopic policy, no fixed action near optimal), K = 64,000, every agent and the "
+    "bandit-only control", 4, 64000, 8)
+TESTBED_RL_SMOKE = _testbed_rl("testbed-rl-smoke", "the RL test bed's shape in minutes", 2,
+                               1000, 2)
+# Theory mode on the RL test bed, one task per reading of beta_K (exact-law sampler, J_k
+# uncapped): Prop. C.3's t* is 140-289 steps there (L / mu up to 92), and beta_K is 3e-4
+# ("sqrt"), 2e-2 ("literal") and 2e-6 ("proof") at K = 64,000.
+TESTBED_RL_THEORY = f"""
+name = "testbed-rl-theory"
+description = "theory mode on the RL test bed under each reading of beta_K, K = 64,000"
+seeds = 4
+episodes = 64000
+mdp_seed = {{ range = [0, 8] }}
+""" + theory_study(TESTBED_RL_MDP, None, '["sqrt", "literal", "proof"]')
+
+
+# Algorithm 3 of the T study, over t* (Prop. C.3's t* included) and the ascent's start rule.
+_TSTAR_AGENTS = """
+  { agent = "lmc-lsvi", lmc_steps = 20, inverse_temperature = 2.0, ascent_steps = [1, 2, 5, 20, 100, "prop-c3"], ascent_init = ["previous", "centre"], label = "Alg. 3" },
+  { agent = "lmc-lsvi-exact", lmc_steps = 20, inverse_temperature = 2.0, label = "certified argmax (J = 20)" },
+"""
+
+
+def _assumptions(name: str, description: str, seeds: int, episodes: int, instances: int) -> str:
+    return f"""
+name = "{name}"
+description = "{description}"
+seeds = {seeds}
+episodes = {episodes}
+mdp_seed = {{ range = [0, {instances}] }}
+[[study]]            # t* and the start rule against Prop. C.3's t* and the certified argmax
+name = "tstar"
+mdp = [{{ {TESTBED_RL_MDP} }}]
+agents = [{_TSTAR_AGENTS}]
+"""
+
+
+ASSUMPTIONS = _assumptions(
+    "assumptions", "what Theorem C.10's assumptions buy on the RL test bed: t* against Prop. "
+    "C.3's value and the start rule, K = 64,000", 4, 64000, 8)
+ASSUMPTIONS_SMOKE = _assumptions("assumptions-smoke", "the assumption study's shape in minutes",
+                                 2, 500, 2)
