@@ -97,7 +97,22 @@ _TSTAR_AGENTS = """
 """
 
 
-def _assumptions(name: str, description: str, seeds: int, episodes: int, instances: int) -> str:
+# The trap study: far-trap with Bernoulli rewards (ascent from the centre under w*_h ends at
+# the near bump's local maximum at most (h, x): synthetic_mdps.hardness.ascent_trap_fraction),
+# the gradient agents against the certified ones. K = 8000: an episode costs about 5 times
+# one on pl-rotated (four softmax bumps, and the grid argmax of the gap diagnostic).
+TRAP_MDP = 'family = "far-trap", reward_noise = "bernoulli"'
+_TRAP_AGENTS = """
+  { agent = "lmc-lsvi", lmc_steps = 20, ascent_steps = 20, inverse_temperature = 2.0, label = "Alg. 3 (previous action)" },
+  { agent = "lmc-lsvi", lmc_steps = 20, ascent_steps = 20, inverse_temperature = 2.0, ascent_init = "best-of-n", ascent_starts = 8, label = "Alg. 3 (best of 8 uniform starts)" },
+  { agent = "lmc-lsvi-exact", lmc_steps = 20, inverse_temperature = 2.0, label = "certified argmax (J = 20)" },
+  { agent = "lmc-lsvi-exact", lmc_sampler = "posterior", inverse_temperature = 2.0, label = "exact-posterior TS (J = inf)" },
+"""
+
+
+def _assumptions(name: str, description: str, seeds: int, episodes: int, instances: int,
+                 trap_episodes: int, theory: bool) -> str:
+    theory_part = theory_study(TESTBED_RL_MDP, None, '["sqrt", "literal", "proof"]') if theory else ""
     return f"""
 name = "{name}"
 description = "{description}"
@@ -108,11 +123,18 @@ mdp_seed = {{ range = [0, {instances}] }}
 name = "tstar"
 mdp = [{{ {TESTBED_RL_MDP} }}]
 agents = [{_TSTAR_AGENTS}]
-"""
+
+[[study]]            # PL against a trap: gradient agents against certified ones on far-trap
+name = "trap"
+episodes = {trap_episodes}
+mdp = [{{ {TRAP_MDP} }}]
+agents = [{_TRAP_AGENTS}]
+""" + theory_part
 
 
 ASSUMPTIONS = _assumptions(
     "assumptions", "what Theorem C.10's assumptions buy on the RL test bed: t* against Prop. "
-    "C.3's value and the start rule, K = 64,000", 4, 64000, 8)
+    "C.3's value and the start rule, K = 64,000; PL against a trap (far-trap), K = 8000; "
+    "theory mode under each reading of beta_K, K = 64,000", 4, 64000, 8, 8000, True)
 ASSUMPTIONS_SMOKE = _assumptions("assumptions-smoke", "the assumption study's shape in minutes",
-                                 2, 500, 2)
+                                 2, 500, 2, 300, False)

@@ -1,0 +1,144 @@
+"""The assumption study's figures, drawn from its committed report and curves
+(``lmclsvi.assumptions`` writes both from a store of the ``assumptions`` preset):
+
+    python -m paper_figures.assumptions --report docs/results/assumptions_report.json \\
+        --curves docs/results/assumptions_curves.csv --out docs/figures
+
+* ``assumptions_tstar``: Algorithm 3's T-exponent, final regret and the ascent's exact
+  optimisation gap against t* (Prop. C.3's t* at the right), from the previous action and from
+  the box centre, beside the certified argmax;
+* ``assumptions_trap``: cumulative regret on far-trap of the gradient agents and the certified
+  ones (instance mean, band: min-max over instances);
+* ``assumptions_theory``: theory mode under each reading of beta_K (when the study is stored).
+
+Every figure's title gives its instances, seeds per instance and K; legends sit outside the data.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from .common import save
+
+T_STAR_ORDER = (1, 2, 5, 20, 100, "prop-c3")
+STYLE = {"previous": dict(color="tab:blue", marker="o"), "centre": dict(color="tab:orange",
+                                                                      marker="s")}
+
+
+def _budget(rows: list[dict]) -> str:
+    r = rows[0]
+    return f"{r['instances']} instances x {r['seeds_per_instance']} seeds, K = {r['K']:,}"
+
+
+def tstar_figure(rows: list[dict], out: Path) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    alg = [r for r in rows if r["agent"] == "lmc-lsvi"]
+    ref = next((r for r in rows if r["agent"] == "lmc-lsvi-exact"), None)
+    xs = np.arange(len(T_STAR_ORDER))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    panels = (("exponent_T_curve", "exponent_T_curve_ci", "T-exponent (mean curve)"),
+              ("final_regret", "final_regret_ci", "final cumulative regret"),
+              ("gap_last_eighth", "gap_last_eighth_ci", "optimisation gap, last K/8 (mean)"))
+    for ax, (key, ci_key, title) in zip(axes, panels):
+        for init, style in STYLE.items():
+            mine = {r["ascent_steps"]: r for r in alg if r["ascent_init"] == init}
+            pos = [x for x, t in zip(xs, T_STAR_ORDER) if t in mine]
+            vals = np.array([mine[t][key] for t in T_STAR_ORDER if t in mine])
+            cis = np.array([mine[t][ci_key] for t in T_STAR_ORDER if t in mine])
+            if key == "gap_last_eighth":
+                vals, cis = np.maximum(vals, 1e-18), np.maximum(cis, 1e-18)
+            ax.errorbar(np.asarray(pos) + (0.08 if init == "centre" else -0.08), vals,
+                        yerr=[vals - cis[:, 0], cis[:, 1] - vals], capsize=3, lw=1.2,
+                        label=f"Alg. 3, ascent from the {init}" +
+                              (" action" if init == "previous" else ""), **style)
+        if ref is not None and key in ref:
+            lo, hi = ref[ci_key]
+            ax.axhspan(lo, hi, color="0.8", alpha=0.6, label="certified argmax (J = 20), 95% CI")
+        if key == "exponent_T_curve":
+            ax.axhline(0.5, color="k", ls=":", lw=1, label="Theorem C.10: 0.5")
+        if key == "gap_last_eighth":
+            ax.set_yscale("log")
+        ax.set_xticks(xs, [str(t) if t != "prop-c3" else "Prop. C.3" for t in T_STAR_ORDER])
+        ax.set_xlabel("ascent steps t*")
+        ax.set_title(title, fontsize=10)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, frameon=False, fontsize=9)
+    fig.suptitle(f"t* and the start rule on the RL test bed (pl-rotated): {_budget(alg)}; "
+                 f"bars: hierarchical 95% CIs", fontsize=11)
+    fig.tight_layout(rect=(0, 0.1, 1, 0.95))
+    paths = save(fig, out, "assumptions_tstar")
+    plt.close(fig)
+    return paths
+
+
+def curves_figure(rows: list[dict], curves: dict, out: Path, name: str, title: str) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 4.6))
+    for r in rows[:6]:
+        c = curves[r["label"]]
+        k = np.array([p["episode"] for p in c])
+        mean = np.array([p["regret_mean"] for p in c])
+        line, = ax.plot(k, mean, lw=1.5, label=r["label"].split(":", 1)[1] +
+                        f" (exponent {r['exponent_T_curve']:.2f})")
+        ax.fill_between(k, [p["regret_min"] for p in c], [p["regret_max"] for p in c],
+                        color=line.get_color(), alpha=0.15, lw=0)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("episode k")
+    ax.set_ylabel("cumulative regret (instance mean; band: min-max over instances)")
+    ax.set_title(f"{title}: {_budget(rows)}", fontsize=10)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=8)
+    fig.tight_layout()
+    paths = save(fig, out, name)
+    plt.close(fig)
+    return paths
+
+
+def read_curves(path: Path) -> dict[str, list[dict]]:
+    out: dict[str, list[dict]] = defaultdict(list)
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            out[row["label"]].append({"episode": int(row["episode"]),
+                                      **{k: float(row[k]) for k in
+                                         ("regret_mean", "regret_min", "regret_max")}})
+    return out
+
+
+def draw(report_path: Path, curves_path: Path, out: Path) -> list[Path]:
+    rep = json.loads(Path(report_path).read_text())
+    curves = read_curves(curves_path)
+    written = []
+    if rep["tstar"]:
+        written += tstar_figure(rep["tstar"], out)
+    if rep["trap"]:
+        written += curves_figure(rep["trap"], curves, out, "assumptions_trap",
+                                 "PL against a trap (far-trap, Bernoulli rewards)")
+    if rep["theory"]:
+        written += curves_figure(rep["theory"], curves, out, "assumptions_theory",
+                                 "theory mode on the RL test bed, per reading of beta_K")
+    return written
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m paper_figures.assumptions",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("--report", default="docs/results/assumptions_report.json")
+    parser.add_argument("--curves", default="docs/results/assumptions_curves.csv")
+    parser.add_argument("--out", default="docs/figures")
+    args = parser.parse_args(argv)
+    for path in draw(Path(args.report), Path(args.curves), Path(args.out)):
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
