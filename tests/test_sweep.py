@@ -322,3 +322,22 @@ def test_an_implicit_default_and_the_same_value_written_out_are_one_run():
         load("episodes=5\n[[study]]\nmdp=[{family='chain'}]\n"
              f"agents=[{{agent='eps-greedy'}}, {{agent='eps-greedy', label='b', "
              f"epsilon={AgentConfig.epsilon!r}}}]")
+
+
+def test_program_jobs_deal_a_large_group_over_the_workers_once_each():
+    from lmclsvi.presets import preset
+    from lmclsvi.sweep import program_groups, program_jobs
+    tasks = list(preset("assumptions-smoke").tasks)
+    groups = program_groups(tasks)
+    for workers in (1, 2, 3):
+        jobs = program_jobs(tasks, workers)
+        flat = [t for job in jobs for t in job]
+        assert sorted(t.config_hash for t in flat) == sorted(t.config_hash for t in tasks)
+        # each job runs one program; a group is split into min(workers, size) jobs
+        assert len(jobs) == sum(min(workers, len(g)) for g in groups)
+        for job in jobs:
+            assert len({t.agent_config["ascent_starts"] for t in job}) == 1
+    # round-robin: both halves of the t* grid hold every t* (cheap and costly mixed)
+    first, second = program_jobs(tasks, 2)[:2]
+    assert ({t.agent_config["ascent_steps"] for t in first}
+            == {t.agent_config["ascent_steps"] for t in second})
