@@ -12,7 +12,7 @@ from .hardness_report import SHOWN, instance_hardness
 
 CSV_COLUMNS = ("sweep", "study", "family", "mdp_seed", "v_star", *(f"{n}_fraction" for n in SHOWN),
                "best_fixed_lower_fraction", "best_per_step_lower_fraction", "spread_min",
-               "spread_max", "positive_fraction")
+               "spread_max", "positive_fraction", "trapped_from_centre")
 
 
 def sweep_hardness_rows(sweep_name: str, study: str) -> list[dict]:
@@ -37,7 +37,8 @@ def sweep_hardness_rows(sweep_name: str, study: str) -> list[dict]:
                    "best_fixed_lower_fraction": d["best_fixed"]["lower_fraction"],
                    "best_per_step_lower_fraction": d["best_per_step"]["lower_fraction"],
                    "spread_min": d["spread_min"], "spread_max": d["spread_max"],
-                   "positive_fraction": d["positive_fraction"]}
+                   "positive_fraction": d["positive_fraction"],
+                   "trapped_from_centre": d.get("trapped_from_centre", float("nan"))}
             rows.append(row)
     return rows
 
