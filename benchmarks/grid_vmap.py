@@ -11,7 +11,7 @@ a vmapped loop runs every lane to the largest t*).
 
 "per setting" is ``lmclsvi.run`` once per setting, the program compiled before timing (as a
 sweep worker does after its first task); "vmapped" is the same chunk program
-(``runner.chunk_program``) vmapped over the stacked ``agents.Constants`` of the grid, jitted
+(``runner.chunk_program``) vmapped over the stacked ``backward_pass.Constants`` of the grid, jitted
 once, compiled before timing, run in the same chunks of 100 episodes. Both in CPU time of this
 process. It prints the largest difference between the two regrets: like a batch of more
 seeds, a wider vmap can change the last bits (XLA vectorises the lanes differently), which is

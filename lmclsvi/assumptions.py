@@ -9,7 +9,7 @@ the t* study, the trap study and theory mode (``presets_rl`` explains the studie
 * ``tstar_rows``: per (t*, start rule), and for the certified argmax beside them: the final
   regret and the T-exponents with hierarchical CIs (``analysis.setting_report``), Prop. C.3's
   t* per step where it is the rule, and the ascent's exact optimisation gap
-  (``agents.EpisodeOutput.ascent_gap``): its mean over the first and the last eighth of the
+  (``episode.EpisodeOutput.ascent_gap``): its mean over the first and the last eighth of the
   episodes, with a hierarchical CI on the last.
 * ``trap_rows``: per agent on far-trap, the same numbers, and per instance the ratio of its
   final regret to the certified argmax's.

@@ -1,22 +1,20 @@
-"""The parts of one step h of the backward pass that every agent shares (``agents.make_agent``):
+"""The parts of one step h of the backward pass that every agent shares (``episode.make_agent``):
 the ascent's starts, the LMC chains with eta_k and J_k by the theory rules unless the config
 fixes them, and the greedy searches (``Greedy``) a rule of ``agents.AGENT_KINDS`` may call;
-``StepInputs`` is what the rule sees.
+``StepInputs`` is what the rule sees, and ``Constants`` the run's numbers all of them take.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable, NamedTuple
+from typing import Callable, NamedTuple
+
+import numpy as np
 
 from .jax64 import jax, jnp
 
 from . import lmc, theory
 from .action_search import ActionSearchConfig, greedy_actions, initial_actions
 from .linear_env import LinearEnv
-
-if TYPE_CHECKING:                      # config imports agents, which imports this module
-    from .agents import Constants
-    from .config import AgentConfig
 
 # How the ascent starts (Algorithm 3 line 11), by Constants.ascent_init; a number of the
 # program, so configs that differ only in it share one (a switch picks the branch).
@@ -28,11 +26,33 @@ def start_rule(init: str) -> int:
     return START_RULES.index("uniform" if init == "best-of-n" else init)
 
 
-def search_config(cfg: AgentConfig) -> ActionSearchConfig:
-    """The action-search settings of an agent config (t* is passed per step)."""
-    return ActionSearchConfig(method=cfg.ascent_method, num_steps=0,
-                              step_size=cfg.ascent_step_size, init=cfg.ascent_init,
-                              n_starts=cfg.ascent_starts, learning_rate=cfg.adam_learning_rate)
+class Constants(NamedTuple):
+    """Per-run numbers resolved from the config (theory rules or tuned values). The compiled
+    program takes them as arguments (a pytree of scalars and arrays), so one program serves
+    every value; "rule" is encoded as 0, which no fixed value can be.
+
+    regularization: lambda. inverse_temperature: beta. ascent_steps: (H,) t* per step.
+    ucb_beta: LSVI-UCB bonus scale. lmc_steps: a fixed J, or 0 for the rule J_k, capped at
+    lmc_steps_max. lmc_step_size: a fixed eta, or 0 for the rule eta_k. lmc_steps_log:
+    log(4 H K d), the factor of J_k. epsilon: the exploration probability (eps-greedy, eps-ts).
+    ascent_init: the ascent's starts, an index into ``START_RULES`` ("best-of-n" draws like
+    "uniform", with ``ascent_starts`` starts, the one start rule that shapes the program).
+    ascent_step_size: a fixed gradient step, or 0 for 1/L. adam_learning_rate: Adam's step.
+    """
+
+    regularization: float
+    inverse_temperature: float
+    ascent_steps: np.ndarray
+    ucb_beta: float
+    lmc_steps: int
+    lmc_step_size: float
+    lmc_steps_max: int
+    lmc_steps_log: float
+    epsilon: float
+    ascent_init: int
+    ascent_step_size: float
+    adam_learning_rate: float
+
 
 
 class Greedy(NamedTuple):

@@ -12,7 +12,7 @@ import math
 from typing import Optional, Union
 
 from lab import validation as v
-from .action_search import INITS, METHODS
+from .action_search import INITS, METHODS, ActionSearchConfig
 from .agents import AGENT_KINDS, AGENTS
 from .theory import BETA_RULES
 from lab.validation import ConfigError  # lmclsvi.ConfigError, the one class
@@ -26,8 +26,8 @@ STEP_SAMPLERS = ("exact-law", "chain")
 THEORY_FIXED = ("regularization", "lmc_step_size", "lmc_steps", "inverse_temperature",
                 "ascent_steps", "ascent_step_size")
 # The fields that shape the compiled program (runner): every other field only changes the
-# numbers passed to it (agents.Constants), so configs differing only there share one program.
-# The ascent's start rule, step and Adam's step are numbers of the program (agents.Constants):
+# numbers passed to it (backward_pass.Constants), so configs differing only there share one program.
+# The ascent's start rule, step and Adam's step are numbers of the program (backward_pass.Constants):
 # only "best-of-n" with several starts changes its shapes.
 PROGRAM_FIELDS = ("agent", "lmc_sampler", "n_chains", "ascent_method", "ascent_starts")
 # What tuned mode uses for a field left at None (theory mode uses the paper's rules instead).
@@ -161,6 +161,13 @@ class AgentConfig:
         if self.ascent_starts > 1:
             fields["ascent_init"] = "best-of-n"
         return AgentConfig(**fields)
+
+    def search_config(self) -> ActionSearchConfig:
+        """The action-search settings of this config (t* is passed per step)."""
+        return ActionSearchConfig(method=self.ascent_method, num_steps=0,
+                                  step_size=self.ascent_step_size, init=self.ascent_init,
+                                  n_starts=self.ascent_starts,
+                                  learning_rate=self.adam_learning_rate)
 
     def replace(self, **changes) -> "AgentConfig":
         return dataclasses.replace(self, **changes)

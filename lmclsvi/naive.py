@@ -5,7 +5,7 @@ It keeps every transition (a buffer of K episodes) and, at every LMC step, evalu
     grad L_h^k(w) = 2 sum_{tau<k} (phi_tau^T w - r_tau - V_{h+1}(x'_tau)) phi_tau + 2 lambda w
 
 from scratch, and Lambda_h^k from scratch for eta_k and kappa_k: the cost of an episode grows
-with k. ``agents.make_agent(..., regression=FullHistory(...))`` swaps it in for the sufficient
+with k. ``episode.make_agent(..., regression=FullHistory(...))`` swaps it in for the sufficient
 statistics; with the same keys the trajectories agree to rounding (the sums are ordered
 differently), which is what ``tests/test_algorithm3.py`` checks.
 """

@@ -10,11 +10,19 @@ runs Algorithm 3 (J = 20, beta = 2, as in the T study) at t* in {1, 2, 5, 20, 10
 Prop. C.3's t* (``ascent_steps = "prop-c3"``), each from the previous episode's action and
 from the box centre, next to the certified argmax (the same sampler, the exact greedy step),
 8 instances x 4 seeds, K = 64,000. Every Algorithm 3 run records the ascent's exact
-optimisation gap per episode (``agents.EpisodeOutput.ascent_gap``).
+optimisation gap per episode (``episode.EpisodeOutput.ascent_gap``).
 
 What the theorem predicts: the rate (a T-exponent of 0.5) holds at Prop. C.3's t*; what it
 does not say is that it breaks below it. What would refute it: an exponent above 0.5 (CI
 excluding it) at Prop. C.3's t*, or an optimisation gap there that does not fall with k.
+
+The "trap" study runs the gradient agents (Algorithm 3 from the previous action, and from the
+best of 8 uniform starts) against the certified ones (certified argmax, exact-posterior TS) on
+``far-trap``, where PL fails by construction and ascent from the centre under w*_h ends at a
+non-global maximum at 80% of (h, x) on every instance (``docs/results/far_trap_hardness.csv``).
+If PL matters, the gradient agents' regret is linear while the certified ones' is not.
+"T-theory" is theory mode on the RL test bed under the three readings of beta_K (the study of
+``testbed-rl-theory``, stored under the same ids).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ seeds (``jax.random.key(seed)``, episode k folding in k), in chunks so a progres
 move; the chunking is fixed by K alone, so the same seeds give the same result bit for bit.
 
 One compilation per sweep: the MDP's arrays (``LinearEnv.arrays``) and the agent's numbers
-(``agents.Constants``: lambda, beta, eta, J, t*, epsilon, ...) are arguments of the compiled
+(``backward_pass.Constants``: lambda, beta, eta, J, t*, epsilon, ...) are arguments of the compiled
 program, not constants baked into it, and the programs are kept (``_PROGRAMS``) for the life of
 the process, keyed by what they do depend on: the MDP's structure (family, sizes), the config's
 ``program_config()`` (agent, sampler, chains, ascent method), whether policies are recorded,
@@ -31,8 +31,8 @@ from synthetic_mdps import (InvalidMDPError, LinearMDP, optimal_values,
                             pl_condition_number)
 
 from . import theory
-from .agents import Constants, make_agent
-from .backward_pass import start_rule
+from .backward_pass import Constants, start_rule
+from .episode import make_agent
 from .config import AgentConfig, ConfigError, check_theory_applies
 from lab.faults import human_bytes, machine_memory
 from .linear_env import LinearEnv
@@ -55,7 +55,7 @@ class RunResult:
     diagnostics: name -> (n_seeds, K, H) for lmc_steps (J_k), condition_number (kappa_k),
         lmc_step_size (eta_k), ascent_steps (t*); lmc_capped (n_seeds, K); ascent_gap and
         ascent_gap_max (n_seeds, K), the ascent's exact optimisation gap per episode, where
-        recorded (``agents.EpisodeOutput``); and the scalars inverse_temperature (beta) and
+        recorded (``episode.EpisodeOutput``); and the scalars inverse_temperature (beta) and
         regularization (lambda).
     policies: (n_seeds, K, H, S, m) when recorded, else None.
     v_star: V*_1(x_1); gap_bound: its certified error.
@@ -167,7 +167,7 @@ MAX_PROGRAMS = 64
 
 def program_agent(env: LinearEnv, cfg: AgentConfig, inputs: ProgramInputs,
                   record_policies: bool, naive_episodes: int):
-    """The agent a compiled program runs (``agents.make_agent`` on ``inputs``' constants); with
+    """The agent a compiled program runs (``episode.make_agent`` on ``inputs``' constants); with
     ``naive_episodes``, on the naive full-history regression of that many episodes."""
     regression = None
     if naive_episodes:

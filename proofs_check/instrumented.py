@@ -3,7 +3,7 @@
 ``lmclsvi.run`` returns regrets and policies only; the lemmas need, for every (seed, k, h),
 the Gram matrix Λ_h^k, the targets b_h^k, the LMC iterate w_h^{k,J_k}, the values V̂_h^k, the
 committed policy and the visited trajectory. ``record`` replays the runner's episode loop
-with the agent of ``lmclsvi.agents.make_agent`` (nothing re-implemented): for episode k it
+with the agent of ``lmclsvi.episode.make_agent`` (nothing re-implemented): for episode k it
 splits the key as the agent's ``episode`` does, calls the agent's own ``plan`` once, the
 environment's ``rollout`` with the episode's key (the trajectory ``act`` sees), reads b_h^k
 from the regression, then advances with ``act`` on that plan (``episode = act o plan``). Keys are those
@@ -26,7 +26,7 @@ from lmclsvi.jax64 import jax, jnp
 
 import synthetic_mdps as sm
 from lmclsvi import stats
-from lmclsvi.agents import AgentState, make_agent
+from lmclsvi.episode import AgentState, make_agent
 from lmclsvi.config import AgentConfig
 from lmclsvi.linear_env import LinearEnv, optimal_initial_value
 from lmclsvi.runner import resolve_constants

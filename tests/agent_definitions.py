@@ -19,7 +19,7 @@ import numpy as np
 import lmclsvi
 import synthetic_mdps as sm
 from lmclsvi import stats
-from lmclsvi.agents import make_agent
+from lmclsvi.episode import make_agent
 from lmclsvi.jax64 import jax, jnp
 from lmclsvi.linear_env import LinearEnv
 from lmclsvi.runner import resolve_constants

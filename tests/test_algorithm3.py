@@ -8,7 +8,7 @@ import pytest
 import lmclsvi
 import synthetic_mdps as sm
 from lmclsvi import stats
-from lmclsvi.agents import make_agent
+from lmclsvi.episode import make_agent
 from lmclsvi.linear_env import LinearEnv
 from lmclsvi.runner import resolve_constants
 
