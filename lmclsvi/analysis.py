@@ -33,113 +33,22 @@ H (fixed K) 1.5. A lower bound is worst-case over instances: one instance may si
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from collections import defaultdict
 
 import numpy as np
 
-from .exponents import (N_BOOTSTRAP, _fixed_params, _increments_exponent, bootstrap_ci,
-                        bound_ratio, ci_halfwidth, curve_episodes, exponent_across,
-                        exponent_in_T, exponent_in_T_curve, exponent_in_T_increments,
-                        hierarchical_bootstrap, hierarchical_replicates,
-                        loglog_slope, rate_verdict, ratio_verdict)
+from .exponents import (N_BOOTSTRAP, bootstrap_ci, bound_ratio, ci_halfwidth, curve_episodes,
+                        exponent_across, exponent_in_T, exponent_in_T_curve,
+                        exponent_in_T_increments, fixed_params, hierarchical_bootstrap,
+                        hierarchical_replicates, increments_exponent, loglog_slope,
+                        rate_verdict, ratio_verdict)
+from .groups import Group, Setting, group_runs, group_settings  # noqa: F401 (the report's API)
 from .hardness_report import format_hardness, setting_hardness
 from .results import RunRecord
 
 THEOREM_EXPONENT = {"T": 0.5, "d": 1.5, "H": 2.0}
 LOWER_BOUND_EXPONENT = {"T": 0.5, "d": 1.0, "H": 1.5}     # Omega(d H sqrt(T)), T = K H
-
-
-
-
-@dataclasses.dataclass
-class Group:
-    """The seeds of one setting: cumulative regret (n_seeds, K) and what defines it."""
-
-    sweep: str
-    label: str
-    family: str
-    mdp_params: dict
-    agent_config: dict
-    horizon: int
-    feature_dim: int
-    cumulative: np.ndarray
-
-    @property
-    def study(self) -> str:
-        return self.label.split(":", 1)[0]
-
-    @property
-    def n_episodes(self) -> int:
-        return self.cumulative.shape[1]
-
-
-def group_runs(runs: list[RunRecord]) -> list[Group]:
-    """Gather runs by config hash (one group per setting, seeds stacked in seed order)."""
-    by_hash: dict[str, list[RunRecord]] = defaultdict(list)
-    for r in runs:
-        by_hash[r.config_hash].append(r)
-    groups = []
-    for records in by_hash.values():
-        records.sort(key=lambda r: r.seed)
-        r = records[0]
-        groups.append(Group(r.sweep, r.label, r.family, r.mdp_params, r.agent_config,
-                            r.horizon, r.feature_dim,
-                            np.stack([np.cumsum(x.regret) for x in records])))
-    return groups
-
-
-@dataclasses.dataclass
-class Setting:
-    """The instances of one setting (a batch of mdp seeds): one ``Group`` of seeds each,
-    sorted by instance seed, all with the same seeds and K."""
-
-    sweep: str
-    label: str
-    family: str
-    mdp_params: dict            # without the instance seed
-    agent_config: dict
-    horizon: int
-    feature_dim: int
-    instances: list
-
-    @property
-    def study(self) -> str:
-        return self.label.split(":", 1)[0]
-
-    @property
-    def n_episodes(self) -> int:
-        return self.instances[0].n_episodes
-
-    @property
-    def mdp_seeds(self) -> list[int]:
-        return [g.mdp_params["seed"] for g in self.instances]
-
-    def at(self, episodes: np.ndarray) -> np.ndarray:
-        """Cumulative regret at the 1-based ``episodes``: (instances, seeds, len(episodes))."""
-        return np.stack([g.cumulative[:, np.asarray(episodes) - 1] for g in self.instances])
-
-    def mean_curve(self) -> np.ndarray:
-        """The instance-mean of the seed-mean cumulative regret: (K,)."""
-        return np.mean([g.cumulative.mean(axis=0) for g in self.instances], axis=0)
-
-
-def group_settings(groups: list[Group]) -> list[Setting]:
-    """Gather groups that differ only in their instance seed (one setting of a batch)."""
-    by_key: dict[tuple, list[Group]] = defaultdict(list)
-    for g in groups:
-        params = {k: v for k, v in g.mdp_params.items() if k != "seed"}
-        key = (g.sweep, g.label, g.family, json.dumps(params, sort_keys=True),
-               json.dumps(g.agent_config, sort_keys=True), g.n_episodes)
-        by_key[key].append(g)
-    out = []
-    for (sweep, label, family, params, _, _), members in by_key.items():
-        members.sort(key=lambda g: g.mdp_params["seed"])
-        first = members[0]
-        out.append(Setting(sweep, label, family, json.loads(params), first.agent_config,
-                           first.horizon, first.feature_dim, members))
-    return out
 
 
 def setting_report(st: Setting) -> dict:
@@ -151,7 +60,7 @@ def setting_report(st: Setting) -> dict:
     final, final_ci = hierarchical_bootstrap(st.at([K]), lambda c: c[0])
     curve, curve_ci = hierarchical_bootstrap(at_edges, lambda c: loglog_slope(H * edges, c))
     if len(edges) >= 3:
-        inc, inc_ci = hierarchical_bootstrap(at_edges, lambda c: _increments_exponent(edges, c))
+        inc, inc_ci = hierarchical_bootstrap(at_edges, lambda c: increments_exponent(edges, c))
     else:
         inc, inc_ci = float("nan"), (float("nan"), float("nan"))
     per_instance = []
@@ -159,7 +68,7 @@ def setting_report(st: Setting) -> dict:
         mean = values.mean(axis=0)
         per_instance.append({
             "mdp_seed": g.mdp_params["seed"], "final_regret": float(g.cumulative[:, -1].mean()),
-            "exponent_T_increments": (_increments_exponent(edges, mean) if len(edges) >= 3
+            "exponent_T_increments": (increments_exponent(edges, mean) if len(edges) >= 3
                                       else float("nan"))})
     last_window = (st.mean_curve()[-1] - st.mean_curve()[max(0, K - K // 8) - 1]) / max(K // 8, 1)
     return {"sweep": st.sweep, "label": st.label, "family": st.family,
@@ -315,7 +224,7 @@ def report(runs: list[RunRecord]) -> dict:
         for g in groups:
             if id(g) in batched_ids:
                 continue
-            others = _fixed_params(g.family, g.mdp_params, key)
+            others = fixed_params(g.family, g.mdp_params, key)
             buckets[(g.sweep, g.label, g.family, g.n_episodes, str(sorted(others.items())))].append(g)
         for (sweep, label, family, K, _), members in sorted(buckets.items()):
             values = {g.mdp_params[key] for g in members}
@@ -327,7 +236,7 @@ def report(runs: list[RunRecord]) -> dict:
                                         ratios))
         setting_buckets: dict[tuple, list[Setting]] = defaultdict(list)
         for st in batched:
-            others = _fixed_params(st.family, st.mdp_params, key)
+            others = fixed_params(st.family, st.mdp_params, key)
             setting_buckets[(st.sweep, st.label, st.family, st.n_episodes,
                              str(sorted(others.items())))].append(st)
         for (sweep, label, family, K, _), members in sorted(setting_buckets.items()):

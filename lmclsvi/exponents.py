@@ -18,12 +18,9 @@ window).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-if TYPE_CHECKING:
-    from .analysis import Group
+from .groups import Group
 
 CURVE_POINTS = 24             # log-spaced episodes of the mean-curve fit
 CURVE_START_FRACTION = 1 / 16  # ... over [K/16, K]
@@ -69,7 +66,7 @@ def hierarchical_replicates(values: np.ndarray, n: int, rng: np.random.Generator
     return values[inst[..., None], seeds].mean(axis=(1, 2))
 
 
-def _increments_exponent(edges: np.ndarray, curve: np.ndarray) -> float:
+def increments_exponent(edges: np.ndarray, curve: np.ndarray) -> float:
     """1 + slope of the per-episode regret between ``edges`` (curve = cumulative at edges)."""
     mid = np.sqrt(edges[1:] * edges[:-1].astype(float))
     per_episode = np.diff(curve) / np.diff(edges).astype(float)
@@ -183,7 +180,7 @@ def exponent_across(groups: list[Group], variable: str) -> tuple[float, tuple[fl
     return slope, ci, sorted(zip(xs.tolist(), [float(f.mean()) for f in finals]))
 
 
-def _fixed_params(family: str, params: dict, variable: str) -> dict:
+def fixed_params(family: str, params: dict, variable: str) -> dict:
     """The parameters that define a scaling bucket: all but ``variable`` and the seed, with a
     parameter whose default DEPENDS on others (pl-bump's transition_sensitivity on H, pl-curved's
     action_dim on d) replaced by "default" where it takes that default: a study over H or d
