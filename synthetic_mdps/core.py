@@ -18,16 +18,10 @@ from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
+from .errors import InvalidMDPError
 from .noise import NONE, RewardNoise
 
 ACTION_LOW, ACTION_HIGH = -1.0, 1.0
-
-
-class InvalidMDPError(ValueError):
-    """An MDP, or a parameter asked of a family, breaks a stated property.
-
-    The message is one line that says which property failed and where.
-    """
 
 
 class ActionMaximum(NamedTuple):

@@ -4,15 +4,13 @@ docstring of ``synthetic_mdps.user_family`` says what is derived and how."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
 from .certified_max import certified_maximize
-from .core import ActionMaximum, FeatureMap, InvalidMDPError, box_vertices
-
-if TYPE_CHECKING:
-    from .user_family import Family
+from .core import ActionMaximum, FeatureMap, box_vertices
+from .errors import FamilyDefect, InvalidMDPError, call_family
 
 # Attributes of DerivedFeatureMap itself; an instance array may not take these names.
 _RESERVED_ARRAYS = ("family", "n_states", "feature_dim", "action_dim", "claims_pl",
@@ -20,25 +18,6 @@ _RESERVED_ARRAYS = ("family", "n_states", "feature_dim", "action_dim", "claims_p
 SIMPLEX_TOLERANCE = 1e-9
 MEASURE_SAFETY = 2.0          # K(x) = MEASURE_SAFETY * the largest sampled curvature
 MEASURE_SAMPLES = 256
-
-
-class FamilyDefect(InvalidMDPError):
-    """A family's own code is wrong (bad shape, off the simplex, not differentiable, constants
-    not finite numbers), as opposed to parameters it refuses: one line naming the family."""
-
-
-def _call(family: Family, what: str, fn, *args):
-    """``fn(*args)``; anything it raises becomes one line naming the family and the function."""
-    try:
-        return fn(*args)
-    except FamilyDefect:
-        raise
-    except InvalidMDPError as err:      # the family refuses these parameters: not a defect
-        raise InvalidMDPError(f"family {family.name!r}: {what}: {err}") from None
-    except Exception as err:  # noqa: BLE001 - user code: any failure is reported, not a traceback
-        first = (str(err).strip().splitlines() or [""])[0]
-        raise FamilyDefect(f"family {family.name!r}: {what} failed: "
-                              f"{type(err).__name__}: {first}") from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -55,7 +34,7 @@ def _jax():
     return jax, jnp
 
 
-def _compiled(family: Family) -> dict:
+def _compiled(family) -> dict:
     key = id(family)
     if key not in _COMPILED:
         jax, jnp = _jax()
@@ -109,7 +88,7 @@ class DerivedFeatureMap(FeatureMap):
     arguments, as they do a built-in family's); ``array_names`` lists them.
     """
 
-    def __init__(self, family: Family, arrays: Mapping[str, Any], n_states: int,
+    def __init__(self, family, arrays: Mapping[str, Any], n_states: int,
                  feature_dim: int, action_dim: int):
         self.family = family
         self.n_states, self.feature_dim, self.action_dim = n_states, feature_dim, action_dim
@@ -181,8 +160,8 @@ class DerivedFeatureMap(FeatureMap):
                 evaluate, n_problems=len(states), dim=self.action_dim, lipschitz=L,
                 tolerance=tol)
         else:
-            out = _call(self.family, "maximize", self.family.maximize, self._host_arrays(), w,
-                        states)
+            out = call_family(self.family.name, "maximize", self.family.maximize,
+                              self._host_arrays(), w, states)
             if not (isinstance(out, tuple) and len(out) == 2):
                 raise FamilyDefect(f"family {self.family.name!r}: maximize must return "
                                       f"(actions, error)")
@@ -237,7 +216,7 @@ def measure_curvature(fm: DerivedFeatureMap) -> np.ndarray:
     return MEASURE_SAFETY * curv.max(axis=1)
 
 
-def _not_differentiable(family: Family, err: Exception) -> FamilyDefect:
+def _not_differentiable(family, err: Exception) -> FamilyDefect:
     first = (str(err).strip().splitlines() or [""])[0][:200]
     return FamilyDefect(f"family {family.name!r}: features is not differentiable by JAX "
                            f"(write it with the xp functions it is given): "
@@ -257,7 +236,7 @@ def probe(fm: DerivedFeatureMap) -> None:
     states = np.arange(min(S, 64))
     x = np.repeat(states, len(actions))
     a = np.tile(actions, (len(states), 1))
-    phi = _call(family, "features", fm.features, x, a)
+    phi = call_family(family.name, "features", fm.features, x, a)
     phi = np.asarray(phi)
     if phi.shape != (len(x), d):
         raise FamilyDefect(f"family {family.name!r}: features returns shape {phi.shape} for "
@@ -279,7 +258,8 @@ def probe(fm: DerivedFeatureMap) -> None:
         raise FamilyDefect(f"family {family.name!r}: features has a non-finite derivative "
                               f"in a at x={x[n]}, a={np.array2string(a[n], precision=3)}")
     for w in (np.linspace(0.0, 1.0, d), rng.uniform(-1.0, 1.0, d)):
-        _claimed(fm, "lipschitz", _call(family, "lipschitz", fm.lipschitz_bound, w, states),
-                 len(states))
+        _claimed(fm, "lipschitz",
+                 call_family(family.name, "lipschitz", fm.lipschitz_bound, w, states), len(states))
         if family.pl is not None:
-            _claimed(fm, "pl", _call(family, "pl", fm.pl_constant, w, states), len(states))
+            _claimed(fm, "pl", call_family(family.name, "pl", fm.pl_constant, w, states),
+                     len(states))

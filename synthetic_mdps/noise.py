@@ -35,6 +35,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from .errors import InvalidMDPError
+
 KINDS = ("none", "bernoulli", "gaussian")
 # fold_in constant of the noise key stream ("nois"), far from the small integers episode and
 # step keys are folded with.
@@ -64,7 +66,6 @@ NONE = RewardNoise("none")
 def parse(spec) -> RewardNoise:
     """``"none" | "bernoulli" | "gaussian:SIGMA"`` -> ``RewardNoise``; anything else is one
     ``InvalidMDPError`` line naming ``reward_noise`` and what it accepts."""
-    from .core import InvalidMDPError      # core imports this module for LinearMDP's field
     if isinstance(spec, RewardNoise):
         spec = spec.spec
     if not isinstance(spec, str):

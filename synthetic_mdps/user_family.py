@@ -56,7 +56,8 @@ from typing import Callable, Mapping
 import numpy as np
 
 from .core import LinearMDP, Param
-from .derived_map import DerivedFeatureMap, FamilyDefect, _call, probe
+from .derived_map import DerivedFeatureMap, probe
+from .errors import FamilyDefect, call_family
 
 
 # Family parameter names that would collide with an argument of ``make``, the Gymnasium
@@ -155,7 +156,7 @@ class Family:
     def make(self, rng: np.random.Generator, params: dict) -> LinearMDP:
         """The instance for resolved ``params`` drawn from ``rng``; checked (module docstring)."""
         S, d, m, H = (params[k] for k in SIZE_PARAMS)
-        arrays = _call(self, "draw", self.draw, rng, dict(params))
+        arrays = call_family(self.name, "draw", self.draw, rng, dict(params))
         if not isinstance(arrays, Mapping):
             raise FamilyDefect(f"family {self.name!r}: draw must return a dict of arrays, got "
                                   f"{type(arrays).__name__}")
@@ -163,8 +164,8 @@ class Family:
             theta = rng.uniform(0.0, 1.0, size=(H, d))
             mu = rng.dirichlet(np.ones(S), size=(H, d))
         else:
-            theta, mu = _call(self, "reward_and_transitions", self.reward_and_transitions, rng,
-                              dict(params))
+            theta, mu = call_family(self.name, "reward_and_transitions",
+                                    self.reward_and_transitions, rng, dict(params))
             theta, mu = np.asarray(theta, dtype=np.float64), np.asarray(mu, dtype=np.float64)
         fm = DerivedFeatureMap(self, arrays, S, d, m)
         probe(fm)

@@ -14,7 +14,7 @@ import pytest
 import synthetic_mdps as sm
 from lab.cli import main
 from synthetic_mdps import testing
-from synthetic_mdps.derived_map import FamilyDefect
+from synthetic_mdps.errors import FamilyDefect
 from synthetic_mdps.testing import planted
 from synthetic_mdps.testing.points import hessian_norms, pl_scores
 

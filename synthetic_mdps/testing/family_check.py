@@ -10,12 +10,12 @@ import numpy as np
 from hypothesis import strategies as st
 
 from ..core import InvalidMDPError
-from ..derived_map import FamilyDefect
-from .points import (Finding, _fmt, lipschitz_point, max_point, max_scores, pl_point, pl_scores,
-                     valid_point, valid_scores)
+from ..errors import FamilyDefect
+from .points import (Finding, fmt_array, lipschitz_point, max_point, max_scores, pl_point,
+                     pl_scores, valid_point, valid_scores)
 from .search import DEFAULT_EXAMPLES, SearchResult, search
-from .strategies import (_frozen, _instance, _plan, actions, draw_design, family_parameters,
-                         lipschitz_candidates, states, worst_starts)
+from .strategies import (actions, cached_instance, cached_plan, draw_design, family_parameters,
+                         frozen_params, lipschitz_candidates, states, worst_starts)
 
 CLAIMS = ("valid", "maximum", "lipschitz", "pl")
 
@@ -78,9 +78,9 @@ class _ClaimDraws:
     def draw_instance(self, data):
         p = data.draw(self.params, label="params")
         seed_ = data.draw(st.integers(0, 2**31 - 1), label="seed")
-        key = (self.family, _frozen(p), seed_)
+        key = (self.family, frozen_params(p), seed_)
         try:
-            mdp = _instance(*key)
+            mdp = cached_instance(*key)
         except FamilyDefect:
             raise
         except InvalidMDPError:
@@ -92,7 +92,7 @@ class _ClaimDraws:
     def draw_weight(data, mdp, key, around_optimum=False):
         """(plan, h, w, text, cover): w*_h, uniform in [-H, H]^d, or (``around_optimum``, for
         PL) w*_h + sigma xi with sigma log-uniform on SIGMA_RANGE."""
-        plan = _plan(*key)
+        plan = cached_plan(*key)
         h = data.draw(st.integers(0, mdp.horizon - 1), label="h")
         H, d = mdp.horizon, mdp.feature_dim
         kind = data.draw(st.sampled_from(COVERS if around_optimum else COVERS[::2]),
@@ -102,13 +102,13 @@ class _ClaimDraws:
         if kind == COVERS[2]:
             w = np.array(data.draw(st.lists(st.floats(-H, H, allow_nan=False), min_size=d,
                                             max_size=d), label="w"))
-            return plan, h, w, f"w = {_fmt(w)}", kind
+            return plan, h, w, f"w = {fmt_array(w)}", kind
         lo, hi = np.log10(SIGMA_RANGE)
         sigma = 10.0 ** data.draw(st.floats(lo, hi), label="log10 sigma")
         xi_seed = data.draw(st.integers(0, 2**32 - 1), label="xi seed")
         xi = np.random.default_rng(xi_seed).standard_normal(d)
         w = plan.Q_weights[h] + sigma * xi
-        return plan, h, w, f"w = w*_{h} + {sigma:.3g} xi = {_fmt(w)}", kind
+        return plan, h, w, f"w = w*_{h} + {sigma:.3g} xi = {fmt_array(w)}", kind
 
     def valid(self, data):
         mdp, key, name = self.draw_instance(data)
@@ -189,7 +189,7 @@ def claimed_constant(mdp, what: str, value, w) -> np.ndarray:
         field = "pl_constant (the family's pl)" if what == "pl" else \
             "lipschitz_bound (the family's lipschitz)"
         raise FamilyDefect(f"family {mdp.family!r}: {field} must give {mdp.n_states} finite "
-                           f"numbers >= 0, got {shown} at w = {_fmt(w)}")
+                           f"numbers >= 0, got {shown} at w = {fmt_array(w)}")
     return out
 
 
@@ -197,6 +197,6 @@ def _claims_pl(family: str, fixed: dict) -> bool:
     """Whether members of ``family`` claim PL (asked of its default member, with ``fixed``)."""
     values = {k: v for k, v in fixed.items() if not isinstance(v, st.SearchStrategy)}
     try:
-        return bool(_instance(family, _frozen(values), 0).feature_map.claims_pl)
+        return bool(cached_instance(family, frozen_params(values), 0).feature_map.claims_pl)
     except InvalidMDPError:
         return True             # cannot tell: search; instances without the claim are skipped

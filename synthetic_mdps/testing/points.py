@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import minimize
 
-from ..constants import FD_STEP, _Objective, _top_hessian_direction
+from ..constants import FD_STEP, Objective, top_hessian_direction
 from ..core import LinearMDP
 
 SIMPLEX_TOLERANCE = 1e-9
@@ -41,7 +41,8 @@ class Finding(NamedTuple):
     cover: str = ""
 
 
-def _fmt(a) -> str:
+def fmt_array(a) -> str:
+    """An array on one line at 6 digits: how a counterexample's point is shown."""
     return np.array2string(np.asarray(a), precision=6, separator=", ", max_line_width=10**6)
 
 
@@ -78,7 +79,7 @@ def pl_point(mdp: LinearMDP, x: int, w: np.ndarray, mu: float, q_star: float,
     text = (f"1/2 ||grad Q||^2 = {lhs:.12g} {'<' if lhs < rhs else '>='} "
             f"mu (Q* - Q) = {mu:.12g} * ({q_star:.12g} - {q_star - rhs / mu if mu else q_star:.12g})"
             f" = {rhs:.12g}")
-    return a, Finding(lhs < rhs - slack, ratio, f"a={_fmt(a)}", text)
+    return a, Finding(lhs < rhs - slack, ratio, f"a={fmt_array(a)}", text)
 
 
 def pl_slack(q_star: float) -> float:
@@ -108,7 +109,7 @@ def lipschitz_point(mdp: LinearMDP, x: int, w: np.ndarray, L: float, a: np.ndarr
     finds maximising the (central-difference) Hessian norm, started from ``start`` or else
     from the most curved point on the segments from a to b and from a to the corner of a's
     orthant."""
-    obj = _Objective(mdp, int(x), w)
+    obj = Objective(mdp, int(x), w)
     pairs = [(a, b)]
     if refine:
         if start is None:
@@ -117,7 +118,7 @@ def lipschitz_point(mdp: LinearMDP, x: int, w: np.ndarray, L: float, a: np.ndarr
         start = np.clip(start, -1 + 1e-3, 1 - 1e-3)
         top = _lbfgs(lambda v: -float(obj.hessian_norm(v[None])[0]), start)
         top = np.clip(top, -1 + 1e-3, 1 - 1e-3)
-        v = _top_hessian_direction(obj, top)
+        v = top_hessian_direction(obj, top)
         pairs += [(top, np.clip(top + delta * v, -1, 1)) for delta in (1e-3, 1e-4, 1e-2)]
     best = None
     for p, q in pairs:
@@ -133,13 +134,13 @@ def lipschitz_point(mdp: LinearMDP, x: int, w: np.ndarray, L: float, a: np.ndarr
         if best is None or quotient / limit > best[0] / best[3]:
             best = (quotient, p, q, limit)
     if best is None:
-        return (a, b), Finding(False, 0.0, f"a=b={_fmt(a)}", "a = b: nothing to compare")
+        return (a, b), Finding(False, 0.0, f"a=b={fmt_array(a)}", "a = b: nothing to compare")
     quotient, p, q, limit = best
     ratio = quotient / limit
     text = (f"||grad Q(a) - grad Q(b)|| / ||a - b|| = {quotient:.12g} "
             f"{'>' if quotient > L else '<='} L = {L:.12g}")
     return (p, q), Finding(quotient > limit, ratio,
-                           f"a={_fmt(p)}, b={_fmt(q)}", text)
+                           f"a={fmt_array(p)}, b={fmt_array(q)}", text)
 
 
 def max_point(mdp: LinearMDP, x: int, w: np.ndarray, best, a: np.ndarray,
@@ -155,7 +156,7 @@ def max_point(mdp: LinearMDP, x: int, w: np.ndarray, best, a: np.ndarray,
     attained = float(fm.q_value(np.array([x]), action[None], w)[0])
     if not (np.all(np.abs(action) <= 1.0) and math.isfinite(error) and error >= 0
             and abs(attained - value) <= slack):
-        return a, Finding(True, math.inf, f"maximize's action {_fmt(action)}",
+        return a, Finding(True, math.inf, f"maximize's action {fmt_array(action)}",
                           f"certificate is malformed: value {value:.12g}, Q there "
                           f"{attained:.12g}, error {error!r}")
     if refine:
@@ -173,8 +174,8 @@ def max_point(mdp: LinearMDP, x: int, w: np.ndarray, best, a: np.ndarray,
     q = float(fm.q_value(np.array([x]), a[None], w)[0])
     ratio = (q - value) / (error + slack)
     text = (f"Q(a) = {q:.12g} {'>' if q > value + error else '<='} certified max + error = "
-            f"{value:.12g} + {error:.3g} (maximize's action {_fmt(action)})")
-    return a, Finding(q > value + error + slack, ratio, f"a={_fmt(a)}", text)
+            f"{value:.12g} + {error:.3g} (maximize's action {fmt_array(action)})")
+    return a, Finding(q > value + error + slack, ratio, f"a={fmt_array(a)}", text)
 
 
 def valid_point(mdp: LinearMDP, x: int, a: np.ndarray) -> Finding:
@@ -189,7 +190,7 @@ def valid_point(mdp: LinearMDP, x: int, a: np.ndarray) -> Finding:
     text = (f"phi sums to {phi.sum():.15g} (min {phi.min():.3g}); P rows sum to "
             f"[{P.sum(axis=1).min():.15g}, {P.sum(axis=1).max():.15g}]; r in "
             f"[{r.min():.6g}, {r.max():.6g}]")
-    return Finding(excess > SIMPLEX_TOLERANCE, excess / SIMPLEX_TOLERANCE, f"a={_fmt(a)}", text)
+    return Finding(excess > SIMPLEX_TOLERANCE, excess / SIMPLEX_TOLERANCE, f"a={fmt_array(a)}", text)
 
 
 

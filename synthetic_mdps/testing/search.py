@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, Phase, Verbosity
 from hypothesis import strategies as st
 
 from ..core import InvalidMDPError
-from ..derived_map import FamilyDefect
+from ..errors import FamilyDefect
 from .points import Finding
 
 DEFAULT_EXAMPLES = 30

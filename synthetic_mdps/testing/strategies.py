@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 
 from ..core import InvalidMDPError, LinearMDP
 from ..planning import optimal_values
-from ..registry import _family, family_params, make
-from ..derived_map import FamilyDefect
+from ..registry import family_entry, family_params, make
+from ..errors import FamilyDefect
 from .points import design_actions, hessian_norms, lipschitz_limit, segment_starts
 
 # Size caps of drawn instances (a parameter's own range is used below its cap).
@@ -52,32 +52,35 @@ def family_parameters(family: str, caps: dict | None = None, **fixed) -> st.Sear
     return st.fixed_dictionaries(parts)
 
 
-def _instance(family: str, params: tuple, seed: int) -> LinearMDP:
-    return _cached_instance(family, _definition(family), params, seed)
+def cached_instance(family: str, params: tuple, seed: int) -> LinearMDP:
+    """The instance of ``family`` at ``params`` (``frozen_params``) and ``seed``, built once."""
+    return _instance_of_definition(family, _definition(family), params, seed)
 
 
-def _plan(family: str, params: tuple, seed: int):
-    return _cached_plan(family, _definition(family), params, seed)
+def cached_plan(family: str, params: tuple, seed: int):
+    """The exact plan (``optimal_values``) of ``cached_instance(family, params, seed)``."""
+    return _plan_of_definition(family, _definition(family), params, seed)
 
 
 def _definition(family: str):
     """Which definition ``family`` names now (its builder, hashed by identity): a family
     registered again under the same name (a test, a notebook) must not get the instances
     cached for the old one."""
-    return _family(family).build
+    return family_entry(family).build
 
 
 @functools.lru_cache(maxsize=64)
-def _cached_instance(family: str, definition, params: tuple, seed: int) -> LinearMDP:
+def _instance_of_definition(family: str, definition, params: tuple, seed: int) -> LinearMDP:
     return make(family, seed=seed, **{k: v for k, v in params if v is not None})
 
 
 @functools.lru_cache(maxsize=64)
-def _cached_plan(family: str, definition, params: tuple, seed: int):
-    return optimal_values(_cached_instance(family, definition, params, seed))
+def _plan_of_definition(family: str, definition, params: tuple, seed: int):
+    return optimal_values(_instance_of_definition(family, definition, params, seed))
 
 
-def _frozen(params: dict) -> tuple:
+def frozen_params(params: dict) -> tuple:
+    """``params`` as a hashable key of ``cached_instance`` (sorted items; None = default)."""
     return tuple(sorted(params.items()))
 
 
@@ -91,7 +94,7 @@ def instances(draw, family: str, caps: dict | None = None, **fixed) -> LinearMDP
     params = draw(family_parameters(family, caps, **fixed))
     seed = draw(st.integers(0, 2**31 - 1))
     try:
-        return _instance(family, _frozen(params), seed)
+        return cached_instance(family, frozen_params(params), seed)
     except FamilyDefect:
         raise
     except InvalidMDPError:
