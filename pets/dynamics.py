@@ -225,7 +225,7 @@ class Dynamics:
         self.init = jit(self._init)
         self._fit = jit(self._fit_impl)
         self.predict = jit(self._predict)
-        self.sample_step = jit(self._sample_step)
+        self.sample_step = jit(self.traced_sample_step)
 
     # -- state -------------------------------------------------------------------------
 
@@ -262,8 +262,9 @@ class Dynamics:
         return jax.vmap(self.apply_member, in_axes=(0, None, None, None))(
             state.params, state.norm, obs, action)
 
-    def _sample_step(self, state: DynamicsState, key, obs, action):
-        """The rollouts' model step (``model_step``; by default ``elite_step``)."""
+    def traced_sample_step(self, state: DynamicsState, key, obs, action):
+        """The rollouts' model step (``model_step``; by default ``elite_step``), unjitted: what
+        a caller that is itself traced (MBPO's rollout scan) calls; ``sample_step`` is its jit."""
         return self.model_step(self, state, key, obs, action)
 
     # -- training ----------------------------------------------------------------------

@@ -227,7 +227,7 @@ class MBPO:
             k_act, k_model = jax.random.split(kt)
             mean, log_std = self.sac.actor.apply(actor_params, obs)
             action = tanh_gaussian_sample(k_act, mean, log_std)[0]
-            next_obs, reward, _ = self.dynamics._sample_step(dyn, k_model, obs, action)
+            next_obs, reward, _ = self.dynamics.traced_sample_step(dyn, k_model, obs, action)
             term = self.terminated(next_obs)
             out = (Batch(obs, action, reward, next_obs, term.astype(F32)), alive)
             return (next_obs, alive & ~term), out
