@@ -42,11 +42,7 @@ import threading
 from pathlib import Path
 
 __all__ = ["Interrupted", "WriteFailed", "trap_signals", "raise_pending", "exit_status",
-           "write_failure", "SPACE_ERRNOS", "machine_memory", "human_bytes"]
-
-# The errno values of a write that ran out of room (disk, quota, file-size limit).
-SPACE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
-
+           "write_failure", "machine_memory", "human_bytes"]
 
 class Interrupted(KeyboardInterrupt):
     """SIGINT or SIGTERM arrived; ``signum`` says which (``exit_status``: 128 + it)."""

@@ -49,7 +49,7 @@ from typing import Callable, NamedTuple, Optional
 import jax
 import jax.numpy as jnp
 
-__all__ = ["D3PSettings", "PlanInfo", "Gains", "step_sizes", "rollout", "plan_value",
+__all__ = ["D3PSettings", "PlanInfo", "Gains", "step_sizes", "rollout",
            "derivatives", "backward_pass", "line_search", "d3p"]
 
 
@@ -128,11 +128,6 @@ def rollout(step_fn, value_fn, done_fn, gamma: float, s0, actions):
     disc = gamma ** jnp.arange(H, dtype=s0.dtype)
     J = jnp.sum(disc * masks[:-1] * rewards) + gamma ** H * mH * value_fn(sH)
     return states, masks, rewards, J
-
-
-def plan_value(step_fn, value_fn, done_fn, gamma: float, s0, actions) -> jax.Array:
-    """J of Eq. (1) for one plan: (d,), (H, m) -> ()."""
-    return rollout(step_fn, value_fn, done_fn, gamma, s0, actions)[3]
 
 
 def derivatives(step_fn, s, a):

@@ -35,7 +35,7 @@ from typing import Any, Callable, NamedTuple, Optional
 
 import numpy as np
 
-__all__ = ["ENVS", "EnvSpec", "Sparse", "Env", "make_env", "env_spec", "seed_int",
+__all__ = ["ENVS", "EnvSpec", "Sparse", "Env", "env_spec", "seed_int",
            "sparse_threshold"]
 
 
@@ -243,9 +243,3 @@ class Env:
 
     def close(self) -> None:
         self._env.close()
-
-
-def make_env(name: str, seed: np.random.SeedSequence | int,
-             threshold: Optional[float] = None) -> Env:
-    """``Env(name, seed, threshold)``."""
-    return Env(name, seed, threshold)

@@ -47,7 +47,7 @@ from .precision import jit
 
 _LOG_2PI = np.float32(math.log(2.0 * math.pi))  # a float32 constant in every mode
 
-__all__ = ["ThompsonConfig", "epsilon_at", "adam_search", "GMM", "fit_gmm", "gmm_log_prob",
+__all__ = ["ThompsonConfig", "epsilon_at", "adam_search", "GMM", "fit_gmm",
            "gmm_sample", "init_gmm", "dbas_search", "ThompsonActor", "METHODS", "SELECTS"]
 
 F32 = jnp.float32
@@ -196,11 +196,6 @@ def _component_log_probs(gmm: GMM, x):
     log_det = 2.0 * jnp.sum(jnp.log(jnp.diagonal(gmm.chols, axis1=-2, axis2=-1)), axis=-1)
     log_n = -0.5 * (jnp.sum(z * z, axis=-1) + log_det[:, None] + m * _LOG_2PI)
     return (gmm.log_weights[:, None] + log_n).T
-
-
-def gmm_log_prob(gmm: GMM, x):
-    """log density of the mixture at x (N, m) -> (N,)."""
-    return jax.nn.logsumexp(_component_log_probs(gmm, x), axis=-1)
 
 
 def gmm_sample(key, gmm: GMM, n: int):
