@@ -85,7 +85,7 @@ class ConstantCheck(NamedTuple):
         return "; ".join(parts)
 
 
-class _Objective:
+class Objective:
     """Q, grad Q and the Hessian norm of one state's ``phi^T w``, batched over actions."""
 
     def __init__(self, mdp: LinearMDP, x: int, w: np.ndarray):
@@ -134,7 +134,7 @@ def _sample_actions(m: int, n: int, centre: np.ndarray, rng: np.random.Generator
 def measure_constants(mdp: LinearMDP, x: int, w, n_samples: int = 2048,
                       seed: int = 0) -> MeasuredConstants:
     """Measure mu and L of ``a -> phi(x, a)^T w`` on the box (method in the module doc)."""
-    obj = _Objective(mdp, x, w)
+    obj = Objective(mdp, x, w)
     best = mdp.feature_map.maximize(obj.w, states=np.array([obj.x]))
     q_star, q_err, a_star = float(best.values[0]), float(best.error[0]), best.actions[0]
     rng = np.random.default_rng(seed)
@@ -193,7 +193,7 @@ def check_constants(mdp: LinearMDP, x: int, w, mu: float, L: float, n_samples: i
     Returns a ``ConstantCheck``; a counterexample is reported only when it is a true
     violation evaluated exactly (see the module docstring).
     """
-    obj = _Objective(mdp, x, w)
+    obj = Objective(mdp, x, w)
     for name, value in (("mu", mu), ("L", L)):
         require(isinstance(value, (int, float, np.integer, np.floating))
                 and not isinstance(value, bool) and math.isfinite(value) and value >= 0,
@@ -211,7 +211,7 @@ def check_constants(mdp: LinearMDP, x: int, w, mu: float, L: float, n_samples: i
 
     lip_cex = None
     a = np.clip(measured.L_witness, -1 + 1e-3, 1 - 1e-3)
-    hess_dir = _top_hessian_direction(obj, a)
+    hess_dir = top_hessian_direction(obj, a)
     for delta in (1e-3, 1e-4, 1e-2):
         b = np.clip(a + delta * hess_dir, -1, 1)
         if np.allclose(a, b):
@@ -225,7 +225,9 @@ def check_constants(mdp: LinearMDP, x: int, w, mu: float, L: float, n_samples: i
                          pl_cex, lip_cex, measured)
 
 
-def _top_hessian_direction(obj: _Objective, a: np.ndarray) -> np.ndarray:
+def top_hessian_direction(obj: Objective, a: np.ndarray) -> np.ndarray:
+    """The unit eigenvector of the finite-difference Hessian of ``obj`` at the action ``a``
+    (m,) with the largest absolute eigenvalue: where the curvature is steepest."""
     eye = FD_STEP * np.eye(obj.m)
     hess = np.stack([(obj.grad((a + e)[None]) - obj.grad((a - e)[None]))[0] / (2 * FD_STEP)
                      for e in eye], axis=-1)

@@ -155,22 +155,22 @@ def plugin_errors() -> tuple[str, ...]:
 
 def family_source(name: str) -> str:
     """Which distribution registered ``name`` (``synthetic_mdps (built-in)`` for ours)."""
-    return _family(name).source
+    return family_entry(name).source
 
 
 def family_params(name: str) -> dict[str, Param]:
     """The parameters a family accepts, with defaults, ranges and meaning."""
-    return dict(_family(name).params)
+    return dict(family_entry(name).params)
 
 
 def family_doc(name: str) -> str:
     """The family's documentation: construction, validity, certification, constants."""
-    return _family(name).doc
+    return family_entry(name).doc
 
 
 def family_extras(name: str):
     """The family's ``extras(mdp, plan) -> rows`` for summaries, or None."""
-    return _family(name).extras
+    return family_entry(name).extras
 
 
 # Options every family takes besides its own PARAMS: name -> (default, the values allowed).
@@ -189,7 +189,7 @@ def make(name: str, seed: int = 0, reward_noise="none", **params) -> LinearMDP:
     the generator is seeded from a ``SeedSequence`` of the seed and the family (module
     docstring), never global state.
     """
-    entry = _family(name)
+    entry = family_entry(name)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InvalidMDPError(f"seed must be a non-negative integer, got {seed!r}")
     observed = noise.parse(reward_noise)
@@ -205,7 +205,9 @@ def make(name: str, seed: int = 0, reward_noise="none", **params) -> LinearMDP:
                      mdp.initial_state, mdp.feature_map, observed)
 
 
-def _family(name: str) -> Entry:
+def family_entry(name: str) -> Entry:
+    """The registry's entry of ``name`` (built-in or registered); an unknown name is one
+    ``InvalidMDPError`` line that lists the families."""
     entries = _load()
     if name not in entries:
         raise InvalidMDPError(f"unknown family {name!r}; choose one of: {', '.join(entries)}")
