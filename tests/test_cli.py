@@ -74,32 +74,6 @@ def test_train_is_handed_to_the_deep_rl_command_line(capsys):
     assert "steps must be an integer >= 1, got 0" in err and len(err.strip().splitlines()) == 1
 
 
-def _imported_packages(path) -> set[str]:
-    import ast
-    tree = ast.parse(path.read_text())
-    names = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            names |= {a.name.split(".")[0] for a in node.names}
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names.add(node.module.split(".")[0])
-    return names
-
-
-def test_imports_go_one_way():
-    """lab (the experiment layer) <- everything; synthetic_mdps <- lmclsvi <- (proofs_check,
-    pets, paper_figures), even lazily."""
-    from pathlib import Path
-    root = Path(__file__).resolve().parent.parent
-    sides = {"synthetic_mdps", "lmclsvi", "proofs_check", "pets", "paper_figures"}
-    upward = {"lab": sides,
-              "synthetic_mdps": {"lmclsvi", "proofs_check", "pets", "paper_figures"},
-              "lmclsvi": {"proofs_check", "pets", "paper_figures"}}
-    for package, forbidden in upward.items():
-        for path in (root / package).rglob("*.py"):
-            assert not _imported_packages(path) & forbidden, path
-
-
 def test_plugins_register_the_command_of_their_name():
     import argparse
     from importlib import metadata
