@@ -24,6 +24,7 @@ Bad input exits with status 2 and one line naming the field and its allowed rang
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 from importlib import metadata
@@ -121,39 +122,52 @@ def _input_errors() -> tuple[type, ...]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``lmclsvi ARGV``; every ``InputError`` (and a bad MDP) is one line, exit 2; a
-    write the machine refused (``faults.WriteFailed``: a full disk) one line, exit 1; Ctrl-C
-    and SIGTERM exit 130 and 143 (``faults``)."""
+    """Run ``lmclsvi ARGV`` (``run_program``: bad input one line, exit 2; a refused write one
+    line, exit 1; Ctrl-C and SIGTERM 130 and 143); a bad MDP of a package below this layer
+    (``lmclsvi.input_errors`` entry points) is bad input too."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    return run_program(lambda: build_parser(_command(argv)), argv, _input_errors)
+
+
+def run_program(build: Callable[[], argparse.ArgumentParser], argv: list[str] | None,
+                input_errors: Callable[[], tuple[type, ...]] = tuple) -> int:
+    """The one skeleton of every command line (``lmclsvi``, ``python -m pets``, ``python -m
+    proofs_check``): parse ``argv`` with ``build()``'s parser and call ``args.run(args,
+    extra)`` under ``faults.trap_signals``, so that
+
+    * an ``InputError`` (or one of ``input_errors()``, looked up only when something is
+      raised) is one line ``error: ...``, exit 2;
+    * a write the machine refused (``faults.WriteFailed``: a full disk) is one line, exit 1;
+    * Ctrl-C and SIGTERM print ``interrupted`` and exit 130 and 143 (commands that know what
+      was kept say so themselves first);
+    * a reader that left (``lmclsvi mdp list | head``) is exit 141, not a traceback.
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
     with faults.trap_signals():
-        return _main(argv)
+        try:
+            args, extra = build().parse_known_args(argv)
+            return args.run(args, extra)
+        except InputError as err:
+            print(_one_line(err), file=sys.stderr)  # always one line
+            return 2
+        except faults.WriteFailed as err:
+            print(_one_line(err), file=sys.stderr)
+            return 1
+        except KeyboardInterrupt as err:
+            print("interrupted", file=sys.stderr)
+            return faults.exit_status(err)
+        except BrokenPipeError:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 141
+        except Exception as err:
+            if not isinstance(err, input_errors()):
+                raise
+            print(_one_line(err), file=sys.stderr)
+            return 2
 
 
 def _one_line(err: BaseException) -> str:
     return "error: " + " ".join(str(err).splitlines())
-
-
-def _main(argv) -> int:
-    try:
-        args, extra = build_parser(_command(argv)).parse_known_args(argv)
-        return args.run(args, extra)
-    except InputError as err:
-        print(_one_line(err), file=sys.stderr)  # always one line
-        return 2
-    except faults.WriteFailed as err:
-        print(_one_line(err), file=sys.stderr)
-        return 1
-    except KeyboardInterrupt as err:   # commands that know what was kept say so themselves
-        print("interrupted", file=sys.stderr)
-        return faults.exit_status(err)
-    except BrokenPipeError:            # `lmclsvi mdp list | head`: the reader left, not an error
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141
-    except Exception as err:
-        if not isinstance(err, _input_errors()):
-            raise
-        print(_one_line(err), file=sys.stderr)
-        return 2
 
 
 if __name__ == "__main__":

@@ -18,8 +18,9 @@ import argparse
 import sys
 
 from lab import faults
-from lab.validation import ConfigError, HelpFormatter, InputError, Parser, UsageError, \
-    add_options, option_values, seed_list
+from lab.cli import run_program
+from lab.validation import (ConfigError, HelpFormatter, Parser, UsageError, add_options,
+                            option_values, seed_list)
 
 __all__ = ["register", "main", "build_parser"]
 
@@ -116,20 +117,5 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    with faults.trap_signals():
-        return _main(argv)
-
-
-def _main(argv) -> int:
-    try:
-        args, extra = build_parser().parse_known_args(argv)
-        return args.run(args, extra)
-    except InputError as err:
-        print("error: " + " ".join(str(err).splitlines()), file=sys.stderr)
-        return 2
-    except faults.WriteFailed as err:
-        print("error: " + " ".join(str(err).splitlines()), file=sys.stderr)
-        return 1
-    except KeyboardInterrupt as err:
-        print("interrupted", file=sys.stderr)
-        return faults.exit_status(err)
+    """``python -m pets ARGV``, with the error handling and exit codes of ``lmclsvi``."""
+    return run_program(build_parser, argv)

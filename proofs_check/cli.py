@@ -13,7 +13,8 @@ import argparse
 import sys
 import time
 
-from lab.validation import InputError, Parser, UsageError, output_dir
+from lab.cli import run_program
+from lab.validation import Parser, UsageError, output_dir
 
 DESCRIPTION = __doc__.split("\n\n")[1]
 
@@ -78,15 +79,17 @@ def register(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The standalone program ``python -m proofs_check`` (the ``check`` subcommand's options)."""
     parser = Parser(prog="python -m proofs_check", description=DESCRIPTION)
     add_arguments(parser)
-    try:
-        args, extra = parser.parse_known_args(argv)
-        return run_command(args, extra)
-    except InputError as err:
-        print("error: " + " ".join(str(err).splitlines()), file=sys.stderr)
-        return 2
+    parser.set_defaults(run=run_command)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m proofs_check ARGV``, with the error handling and exit codes of ``lmclsvi``."""
+    return run_program(build_parser, argv)
 
 
 if __name__ == "__main__":
