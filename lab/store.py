@@ -15,6 +15,7 @@ file is created or changed; write commands go through ``open_for_writing``.
 
 from __future__ import annotations
 
+import contextlib
 import fnmatch
 import functools
 import os
@@ -328,3 +329,89 @@ def forget_claims(db: sqlite3.Connection, keys: Iterable[str]) -> None:
     inside the transaction that stores it)."""
     keys = sorted(set(keys))
     db.execute("DELETE FROM claims WHERE config_hash IN (%s)" % ",".join("?" * len(keys)), keys)
+
+
+class Store:
+    """A connection to the results store at ``path``: the base of each side's ``Store``, which
+    adds its tables' SQL (``SCHEMA``, the reads and writes).
+
+    ``readonly=True`` (``results``, ``report``, figures, dry runs): the file must be a store;
+    it is opened so that no file is created or changed (``open_for_reading``: one snapshot).
+    ``readonly=False`` (sweeps, ``demo``, ``train``): created if absent, an existing file must
+    be a store (``open_for_writing``), and the side's ``SCHEMA`` and the ``claims`` table are
+    made. ``has_tables``: every table of ``REQUIRED`` is there (a file the other side made
+    holds none of this side's rows yet). A context manager, or call ``close``.
+    """
+
+    SCHEMA = ""                      # the side's CREATE statements
+    REQUIRED: tuple[str, ...] = ()   # tables a reader needs to find any of its rows
+
+    def __init__(self, path: str | Path = DEFAULT_PATH, readonly: bool = False):
+        self.path = Path(path)
+        self.readonly = readonly
+        if readonly:
+            self.db = open_for_reading(self.path)
+        else:
+            self.db = open_for_writing(self.path)          # autocommit
+            try:
+                self.db.executescript(self.SCHEMA)
+                create_claims(self.db)
+            except sqlite3.Error as err:
+                self.db.close()
+                raise (write_failure(self.path, err, "nothing in it was changed")
+                       or StoreError(f"cannot write {self.path} ({err})")) from None
+        tables = {r[0] for r in self.db.execute(
+            "SELECT name FROM sqlite_master WHERE type='table'")}
+        self.has_tables = set(self.REQUIRED) <= tables
+
+    def close(self) -> None:
+        self.db.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def _writing(self) -> None:
+        if self.readonly:
+            raise StoreError(f"{self.path} was opened read-only")
+
+    @contextlib.contextmanager
+    def transaction(self, kept: str):
+        """One write transaction (``BEGIN IMMEDIATE`` ... ``COMMIT``; the connection is in
+        autocommit mode otherwise): all of it or, on any error, none. A write the machine
+        refuses (a full disk, a file-size limit) raises ``faults.WriteFailed`` saying
+        ``kept`` (what stays: e.g. "every task committed before it is kept")."""
+        self._writing()
+        try:
+            self.db.execute("BEGIN IMMEDIATE")
+            try:
+                yield self.db
+                self.db.execute("COMMIT")
+            except BaseException:
+                rollback(self.db)
+                raise
+        except sqlite3.Error as err:
+            raise (write_failure(self.path, err, kept) or err) from None
+
+    def claim(self, keys: Iterable[str]) -> list[str]:
+        """Claim the work (task hashes, run ids) no live process has claimed; return the keys
+        now ours (``claim_keys``). A refused write: ``faults.WriteFailed``, nothing started."""
+        self._writing()
+        try:
+            return claim_keys(self.db, list(keys))
+        except sqlite3.Error as err:
+            raise (write_failure(self.path, err, "nothing was started") or err) from None
+
+    def release(self, keys: Iterable[str] | None = None) -> None:
+        """Drop this process's claims of ``keys`` (all of them when None): their unfinished
+        work goes back to the pool. On a disk that refuses the write the claims stay, and
+        lapse when this process exits (``claim_keys`` takes over a dead process's claims)."""
+        if self.readonly:
+            return
+        try:
+            release_keys(self.db, keys)
+        except sqlite3.Error as err:
+            if write_failure(self.path, err, "") is None:
+                raise

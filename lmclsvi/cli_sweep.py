@@ -138,7 +138,7 @@ def cmd_sweep(args, extra) -> int:
     sweep = load_sweep(args.sweep)
     if args.dry_run:                   # reads the store if there is one; creates nothing
         if Path(settings.store).exists():
-            with Store(settings.store, create=False) as store:
+            with Store(settings.store, readonly=True) as store:
                 todo = pending_tasks(sweep, store)
         else:
             todo = list(sweep.tasks)
@@ -149,11 +149,11 @@ def cmd_sweep(args, extra) -> int:
         _list_tasks(todo)
         return 0
     if Path(settings.store).exists():  # refused before the store is created or changed
-        with Store(settings.store, create=False) as store:
+        with Store(settings.store, readonly=True) as store:
             check_budget(pending_tasks(sweep, store), settings.store)
     else:
         check_budget(list(sweep.tasks), settings.store)
-    with Store(settings.store, create=True) as store:
+    with Store(settings.store) as store:
         todo = None                    # an interrupt may land before the pending tasks are known
         try:
             todo = pending_tasks(sweep, store)
@@ -182,7 +182,7 @@ def cmd_sweep(args, extra) -> int:
 
 def cmd_results_ls(args, extra) -> int:
     _no_extra(extra)
-    with Store(args.store, create=False) as store:
+    with Store(args.store, readonly=True) as store:
         rows = store.summary()
     print(f"{'sweep':<10} {'label':<40} {'family':<10} {'agent':<20} {'runs':>4} {'K':>6} {'seconds':>8}")
     for sweep, label, family, agent, n, K, secs in rows:
@@ -194,7 +194,7 @@ def cmd_results_ls(args, extra) -> int:
 
 def cmd_results_show(args, extra) -> int:
     _no_extra(extra)
-    with Store(args.store, create=False) as store:
+    with Store(args.store, readonly=True) as store:
         runs = store.runs(sweep=args.sweep, **({"label": args.label} if args.label else {}))
     for r in runs:
         print(f"{r.sweep} {r.label} seed={r.seed} hash={r.config_hash} family={r.family} "
@@ -210,7 +210,7 @@ def cmd_results_export(args, extra) -> int:
         code = export(args)
         if code is not None:
             return code
-    with Store(args.store, create=False) as store:
+    with Store(args.store, readonly=True) as store:
         runs = store.runs(sweep=args.sweep, **({"label": args.label} if args.label else {}))
     with open_csv(args.csv) as fh:
         writer = csv.writer(fh)
@@ -232,7 +232,7 @@ def cmd_results_export(args, extra) -> int:
 def cmd_report(args, extra) -> int:
     from . import analysis
     _no_extra(extra)
-    with Store(args.store, create=False) as store:
+    with Store(args.store, readonly=True) as store:
         runs = store.runs(sweep=args.sweep)
     if not runs:
         raise UsageError(f"no runs in {args.store}" + (f" for sweep {args.sweep!r}" if args.sweep else ""))

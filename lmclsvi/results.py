@@ -14,16 +14,14 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import sqlite3
 import time
 from pathlib import Path
 from typing import Any, Iterable, NamedTuple
 
 import numpy as np
 
-from lab.faults import write_failure
-from lab.store import DEFAULT_PATH, StoreError, claim_keys, create_claims, forget_claims, \
-    open_for_reading, open_for_writing, release_keys, rollback
+from lab import store as lab_store
+from lab.store import DEFAULT_PATH, StoreError, forget_claims
 
 # The tables this module owns (``lab.store.TABLES_GROUP``).
 TABLES = ("runs",)
@@ -127,47 +125,22 @@ def _diagnostics_from(blob: bytes) -> dict:
         return {k: z[k] for k in z.files}
 
 
-class Store:
-    """The SQLite results store at ``path``.
+class Store(lab_store.Store):
+    """The theory side's view of the results store at ``path``: the ``runs`` table.
 
-    ``create=True`` (writing: ``sweep``, ``demo``): the file is created if absent; an existing
-    file must be a store (``check_file``). ``create=False`` (reading: ``results``, ``report``,
-    figures): the file must be a store, and it is opened so that no file is created or
-    changed. Use as a context manager or call ``close``. Reads and writes are safe across
-    processes (WAL); writes happen only in ``add_task`` and ``claim``/``release``.
+    ``readonly=True`` for reading (``results``, ``report``, figures), the default for writing
+    (``sweep``, ``demo``): ``lab.store.Store`` says what each opens and refuses. Reads and
+    writes are safe across processes (WAL); writes happen only in ``add_task`` and
+    ``claim``/``release``.
     """
 
-    def __init__(self, path: str | Path = DEFAULT_PATH, create: bool = True):
-        self.path = Path(path)
-        self.readonly = not create
-        if self.readonly:
-            self._db = open_for_reading(self.path)     # autocommit off: one snapshot
-        else:
-            self._db = open_for_writing(self.path)
-            try:
-                self._db.executescript(_SCHEMA)
-                create_claims(self._db)
-            except sqlite3.Error as err:
-                self._db.close()
-                raise (write_failure(self.path, err, "nothing in it was changed")
-                       or StoreError(f"cannot write {self.path} ({err})")) from None
-        tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
-        self._has_runs = "runs" in tables      # a file another side made holds no runs yet
+    SCHEMA = _SCHEMA
+    REQUIRED = TABLES
 
-    def close(self) -> None:
-        self._db.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
+    def __init__(self, path: str | Path = DEFAULT_PATH, readonly: bool = False):
+        super().__init__(path, readonly)
 
     # -- writing ----------------------------------------------------------------------------
-
-    def _writing(self) -> None:
-        if self.readonly:
-            raise StoreError(f"{self.path} was opened read-only")
 
     def add_task(self, records: Iterable[RunRecord]) -> None:
         """Write every seed of one task atomically (all rows or none), and drop its claim.
@@ -176,25 +149,15 @@ class Store:
         raises ``faults.WriteFailed``; every task committed before it stays whole. Writing a
         task again replaces its rows (``UNIQUE (config_hash, seed)``), never duplicates them.
         """
-        self._writing()
         rows = [self._row(r) for r in records]
-        try:
-            self._db.execute("BEGIN IMMEDIATE")
-            try:
-                forget_claims(self._db, {r[0] for r in rows})
-                self._db.executemany(
-                    "INSERT OR REPLACE INTO runs (config_hash, seed, sweep, label, family, "
-                    "mdp_params, agent_config, agent, mode, n_states, feature_dim, action_dim, "
-                    "horizon, n_episodes, v_star, gap_bound, final_regret, seconds, "
-                    "package_version, finished_at, regret, diagnostics) "
-                    "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)", rows)
-                self._db.execute("COMMIT")
-            except BaseException:
-                rollback(self._db)
-                raise
-        except sqlite3.Error as err:
-            raise (write_failure(self.path, err, "every task committed before it is kept")
-                   or err) from None
+        with self.transaction("every task committed before it is kept") as db:
+            forget_claims(db, {r[0] for r in rows})
+            db.executemany(
+                "INSERT OR REPLACE INTO runs (config_hash, seed, sweep, label, family, "
+                "mdp_params, agent_config, agent, mode, n_states, feature_dim, action_dim, "
+                "horizon, n_episodes, v_star, gap_bound, final_regret, seconds, "
+                "package_version, finished_at, regret, diagnostics) "
+                "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)", rows)
 
     @staticmethod
     def _row(r: RunRecord) -> tuple:
@@ -205,33 +168,13 @@ class Store:
                 float(np.sum(r.regret)), r.seconds, r.package_version, time.time(),
                 _to_bytes(np.asarray(r.regret, dtype=np.float64)), _diagnostics_bytes(r.diagnostics))
 
-    def claim(self, config_hashes: Iterable[str]) -> list[str]:
-        """Claim the tasks no live process has claimed; return the hashes now ours
-        (``claim_keys``)."""
-        self._writing()
-        try:
-            return claim_keys(self._db, list(config_hashes))
-        except sqlite3.Error as err:
-            raise (write_failure(self.path, err, "no task was started") or err) from None
-
-    def release(self) -> None:
-        """Drop every claim of this process (its unfinished tasks go back to the pool). On a
-        disk that refuses the write, the claims stay and lapse when this process exits
-        (``claim_keys`` takes over claims of dead processes)."""
-        if not self.readonly:
-            try:
-                release_keys(self._db)
-            except sqlite3.Error as err:
-                if write_failure(self.path, err, "") is None:
-                    raise
-
     # -- reading ----------------------------------------------------------------------------
 
     def finished(self) -> set[tuple[str, int]]:
         """Every stored (config_hash, seed)."""
-        if not self._has_runs:
+        if not self.has_tables:
             return set()
-        return set(self._db.execute("SELECT config_hash, seed FROM runs").fetchall())
+        return set(self.db.execute("SELECT config_hash, seed FROM runs").fetchall())
 
     def runs(self, sweep: str | None = None, **where: Any) -> list[RunRecord]:
         """Stored runs, optionally filtered by sweep and by column equality (``agent=...``)."""
@@ -244,7 +187,7 @@ class Store:
                 raise StoreError(f"cannot filter runs by {column!r}")
             clauses.append(f"{column} = ?")
             args.append(value)
-        if not self._has_runs:
+        if not self.has_tables:
             return []
         sql = ("SELECT config_hash, seed, sweep, label, family, mdp_params, agent_config, n_states, "
                "feature_dim, action_dim, horizon, n_episodes, v_star, gap_bound, seconds, "
@@ -253,7 +196,7 @@ class Store:
             sql += " WHERE " + " AND ".join(clauses)
         sql += " ORDER BY id"
         out = []
-        for row in self._db.execute(sql, args):
+        for row in self.db.execute(sql, args):
             (h, seed, sw, label, family, mdp, agent, S, d, m, H, K, v, gap, secs, ver,
              regret, diag) = row
             out.append(RunRecord(h, seed, sw, label, family, json.loads(mdp), json.loads(agent),
@@ -263,8 +206,8 @@ class Store:
 
     def summary(self) -> list[tuple]:
         """(sweep, label, family, agent, n runs, K) grouped, for ``results ls``."""
-        if not self._has_runs:
+        if not self.has_tables:
             return []
-        return self._db.execute(
+        return self.db.execute(
             "SELECT sweep, label, family, agent, COUNT(*), MAX(n_episodes), SUM(seconds) FROM runs "
             "GROUP BY sweep, label, family, agent ORDER BY sweep, label").fetchall()

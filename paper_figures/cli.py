@@ -99,7 +99,7 @@ def cmd_figures_theory(args, extra) -> int:
         if unknown:
             raise UsageError(f"--only must name figures among {', '.join(FIGURES)}, "
                              f"got {unknown[0]!r}")
-    Store(args.store, create=False).close()      # a missing or foreign store: one line, now
+    Store(args.store, readonly=True).close()      # a missing or foreign store: one line, now
     for number, paths in draw(args.store, args.out, args.sweep, only=only,
                               csv_dir=args.csv_dir).items():
         print(f"figure {number}: " + (", ".join(map(str, paths)) if paths
@@ -146,7 +146,7 @@ def cmd_demo(args, extra) -> int:
     _no_extra(extra)
     output_dir("--out", args.out)
     start = time.perf_counter()
-    with Store(args.store, create=True) as store:       # refused before anything is printed
+    with Store(args.store) as store:       # refused before anything is printed
         sweep = preset("demo")
         first = sweep.tasks[0]
         mdp = first.make_mdp()

@@ -424,7 +424,7 @@ def _testbed_stem(sweep: str | None) -> str:
 def draw(store_path, out, sweep=None, only=None, csv_dir=None) -> dict[str, list[Path]]:
     """Draw the theory figures from the store; returns figure number -> written paths.
     ``csv_dir``: where figure 7 writes its curves (default: next to the figures)."""
-    with Store(store_path, create=False) as store:
+    with Store(store_path, readonly=True) as store:
         runs = store.runs(sweep=sweep)
     groups = analysis.group_runs(runs)
     written = {}

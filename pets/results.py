@@ -32,8 +32,8 @@ import sqlite3
 import time
 from pathlib import Path
 
-from lab.faults import write_failure
-from lab.store import claim_keys, open_for_reading, open_for_writing, release_keys
+from lab import store as lab_store
+from lab.store import open_for_reading
 
 __all__ = ["Store", "TABLES", "sweep_names", "sweep_members", "sweep_size", "evals_until",
            "all_evals", "record_diversity", "diversity_runs", "run_config"]
@@ -59,37 +59,19 @@ CREATE TABLE IF NOT EXISTS pets_sweep_runs (
 """
 
 
-class Store:
-    """A connection to the results store at ``path`` (created with its parents)."""
+class Store(lab_store.Store):
+    """The deep side's view of the results store at ``path``: the ``pets_*`` tables.
+
+    ``readonly=True`` for reading (exports, figures, dry runs), the default for writing
+    (``train``, ``train-sweep``): ``lab.store.Store`` says what each opens and refuses.
+    """
+
+    SCHEMA = _SCHEMA
+    REQUIRED = ("pets_runs", "pets_sweep_runs")
 
     def __init__(self, path: str | Path, readonly: bool = False):
-        path = Path(path)
-        self.path = path
+        super().__init__(path, readonly)
         self._nested = False
-        if readonly:  # creates and changes no file (lab.store.open_for_reading)
-            self.db = open_for_reading(path)
-            tables = {r[0] for r in self.db.execute(
-                "SELECT name FROM sqlite_master WHERE type='table'")}
-            self.has_tables = {"pets_runs", "pets_sweep_runs"} <= tables
-            return
-        # lab.store's one way in: refuses a file that is not a results store, WAL, meta.
-        self.db = open_for_writing(path)
-        self.db.isolation_level = ""    # this module's `with self._tx():` transactions
-        with self._committed():
-            self.db.executescript(_SCHEMA)
-        self.has_tables = True
-
-    @contextlib.contextmanager
-    def _committed(self):
-        """One transaction (``with self.db``: committed, or rolled back on error). A write
-        the machine refuses (a full disk, a file-size limit) raises ``faults.WriteFailed``:
-        the transaction is rolled back, everything committed before it stays."""
-        try:
-            with self.db:
-                yield
-        except sqlite3.Error as err:
-            raise (write_failure(self.path, err, "every row committed before it is kept")
-                   or err) from None
 
     @contextlib.contextmanager
     def _tx(self):
@@ -97,7 +79,7 @@ class Store:
         if self._nested:
             yield
             return
-        with self._committed():
+        with self.transaction("every row committed before it is kept"):
             yield
 
     def replay(self, ops: list[tuple[str, tuple]]) -> None:
@@ -105,7 +87,7 @@ class Store:
         transaction: what a worker's run logged, written by the sweep process."""
         allowed = {"start_run", "truncate_after", "delete_eval", "log_metrics", "log_eval",
                    "set_progress", "add_to_sweep"}
-        with self._committed():
+        with self._tx():
             self._nested = True
             try:
                 for name, args in ops:
@@ -120,35 +102,6 @@ class Store:
         with self._tx():
             self.db.executemany("INSERT OR REPLACE INTO pets_sweep_runs VALUES (?,?,?,?,?,?)",
                                 rows)
-
-    @contextlib.contextmanager
-    def _autocommit(self):
-        """The connection in autocommit mode, as ``lab.store``'s claim functions expect
-        (they manage their own transactions); this module's mode is restored after."""
-        self.db.commit()
-        level, self.db.isolation_level = self.db.isolation_level, None
-        try:
-            yield self.db
-        finally:
-            self.db.isolation_level = level
-
-    def claim(self, run_ids: list[str]) -> list[str]:
-        """Claim runs for this sweep process (``lab.store.claim_keys``)."""
-        try:
-            with self._autocommit() as db:
-                return claim_keys(db, list(run_ids))
-        except sqlite3.Error as err:
-            raise (write_failure(self.path, err, "no run was started") or err) from None
-
-    def release(self, run_ids: list[str] | None = None) -> None:
-        """Drop this process's claims of ``run_ids`` (all of them when None). On a disk that
-        refuses the write they stay, and lapse when this process exits."""
-        try:
-            with self._autocommit() as db:
-                release_keys(db, run_ids)
-        except sqlite3.Error as err:
-            if write_failure(self.path, err, "") is None:
-                raise
 
     def run_status(self) -> dict[str, tuple[str, int, dict]]:
         """run_id -> (status, steps_done, config) of every run in the store."""
@@ -209,9 +162,6 @@ class Store:
         with self._tx():
             self.db.execute("UPDATE pets_runs SET steps_done=?, status=?, updated=? "
                             "WHERE run_id=?", (steps_done, status, time.time(), run_id))
-
-    def close(self) -> None:
-        self.db.close()
 
 
 # -- reading (no file created or changed: ``lab.store.open_for_reading``) ----------------------
@@ -278,9 +228,8 @@ def record_diversity(store: str | Path, run_id: str, heights) -> None:
     stored as NULL (one transaction)."""
     import numpy as np
 
-    db = open_for_writing(store)  # refuses a file that is not a results store
-    db.isolation_level = ""
-    with db:
+    # Store refuses a file that is not a results store.
+    with Store(store) as s, s.transaction("nothing in it was changed") as db:
         db.execute("CREATE TABLE IF NOT EXISTS pets_diversity (run_id TEXT NOT NULL, "
                    "rollout INTEGER NOT NULL, step INTEGER NOT NULL, height REAL, "
                    "PRIMARY KEY (run_id, rollout, step))")
@@ -288,7 +237,6 @@ def record_diversity(store: str | Path, run_id: str, heights) -> None:
         db.executemany("INSERT INTO pets_diversity VALUES (?,?,?,?)",
                        [(run_id, r, t, None if np.isnan(h) else float(h))
                         for (r, t), h in np.ndenumerate(heights)])
-    db.close()
 
 
 def diversity_runs(store: str | Path) -> dict[str, tuple[list, tuple | None]]:

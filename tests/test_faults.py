@@ -48,7 +48,7 @@ TASKS = [_task(i) for i in range(6)]
 
 def _contents(path) -> dict:
     """(config hash, seed) -> (regret bytes, diagnostics bytes): what a store holds."""
-    with Store(path, create=False) as store:
+    with Store(path, readonly=True) as store:
         return {(r.config_hash, r.seed): (r.regret.tobytes(), r.diagnostics["lmc_steps"].tobytes())
                 for r in store.runs()}
 
@@ -189,7 +189,7 @@ def test_readers_during_a_write_see_whole_tasks_and_change_nothing(tmp_path, cap
     for task in TASKS[:2]:
         writer.add_task(task)
     # A write in progress: half of a task's rows inserted, not committed.
-    db = writer._db
+    db = writer.db
     db.execute("BEGIN IMMEDIATE")
     db.executemany("INSERT INTO runs (config_hash, seed, sweep, label, family, mdp_params, "
                    "agent_config, agent, mode, n_states, feature_dim, action_dim, horizon, "
@@ -222,7 +222,7 @@ def test_a_reader_keeps_one_snapshot_while_tasks_are_committed(tmp_path):
     path = tmp_path / "s.sqlite"
     with Store(path) as writer:
         writer.add_task(TASKS[0])
-        reader = Store(path, create=False)
+        reader = Store(path, readonly=True)
         try:
             assert len(reader.runs()) == 2
             writer.add_task(TASKS[1])                    # committed between two reads
@@ -230,7 +230,7 @@ def test_a_reader_keeps_one_snapshot_while_tasks_are_committed(tmp_path):
             assert len(reader.finished()) == 2
         finally:
             reader.close()
-        with Store(path, create=False) as fresh:         # negative control: a new reader
+        with Store(path, readonly=True) as fresh:         # negative control: a new reader
             assert len(fresh.runs()) == 4                # sees the new task
 
 

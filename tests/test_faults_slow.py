@@ -39,7 +39,7 @@ def _env():
 
 def _theory(path) -> dict:
     """(config hash, seed) -> (regret, lmc_steps) bytes of every stored run."""
-    with Store(path, create=False) as store:
+    with Store(path, readonly=True) as store:
         return {(r.config_hash, r.seed): (r.regret.tobytes(), r.diagnostics["lmc_steps"].tobytes())
                 for r in store.runs()}
 

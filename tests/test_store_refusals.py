@@ -151,7 +151,7 @@ def test_the_deep_rl_side_and_the_sweeps_share_one_file(tmp_path):
     PetsStore(path).db.close()                             # the deep-RL side wrote first
     with Store(path) as s:
         s.add_task([_record(0)])
-    with Store(path, create=False) as s:
+    with Store(path, readonly=True) as s:
         assert len(s.runs()) == 1
     PetsStore(path).db.close()                             # and back
 
@@ -180,12 +180,12 @@ def test_a_claim_of_a_live_process_is_left_to_it_and_a_dead_ones_is_taken_over(t
     dead.wait()
     live, stale = sweep.tasks
     with Store(tmp_path / "s.sqlite") as store:
-        store._db.executemany("INSERT INTO claims VALUES (?, ?, ?, ?)",
+        store.db.executemany("INSERT INTO claims VALUES (?, ?, ?, ?)",
                               [(live.config_hash, socket.gethostname(), os.getppid(), time.time()),
                                (stale.config_hash, socket.gethostname(), dead.pid, time.time())])
         assert run_sweep(sweep, store, progress=False) == 1
         assert {h for h, _ in store.finished()} == {stale.config_hash}
-        claims = store._db.execute("SELECT config_hash FROM claims").fetchall()
+        claims = store.db.execute("SELECT config_hash FROM claims").fetchall()
     assert claims == [(live.config_hash,)]                # ours released, the live one kept
 
 
@@ -212,7 +212,7 @@ def test_writers_racing_to_create_one_store_all_open_it(tmp_path):
             t.join()
         assert refusals == []
         assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(f".s{trial}")) == []
-        with Store(path, create=False) as store:            # one well-formed store, no runs
+        with Store(path, readonly=True) as store:            # one well-formed store, no runs
             assert store.runs() == []
 
 
@@ -231,7 +231,7 @@ def test_two_sweep_processes_on_one_store_run_every_task_once(tmp_path):
     assert [p.returncode for p in procs] == [0, 0], outs
     ran = [int(o.split("done: ")[1].split(" tasks run")[0]) for o, _ in outs]
     assert sum(ran) == 4, outs                            # each task computed by one process
-    with Store(store, create=False) as s:
+    with Store(store, readonly=True) as s:
         keys = [(r.config_hash, r.seed) for r in s.runs()]
         assert len(keys) == len(set(keys)) == 8
-        assert s._db.execute("SELECT COUNT(*) FROM claims").fetchone()[0] == 0
+        assert s.db.execute("SELECT COUNT(*) FROM claims").fetchone()[0] == 0

@@ -153,7 +153,7 @@ def test_store_refuses_foreign_files_and_never_touches_them(tmp_path):
 
 
 def _arrays(path):
-    with Store(path, create=False) as store:
+    with Store(path, readonly=True) as store:
         return {(r.config_hash, r.seed): (r.regret, r.diagnostics["lmc_steps"]) for r in store.runs()}
 
 
