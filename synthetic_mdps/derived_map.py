@@ -10,7 +10,7 @@ import numpy as np
 
 from .certified_max import certified_maximize
 from .core import ActionMaximum, FeatureMap, box_vertices
-from .errors import FamilyDefect, InvalidMDPError, call_family
+from .errors import FamilyDefect, call_family
 
 # Attributes of DerivedFeatureMap itself; an instance array may not take these names.
 _RESERVED_ARRAYS = ("family", "n_states", "feature_dim", "action_dim", "claims_pl",
