@@ -11,13 +11,15 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import sys
 from pathlib import Path
 from typing import Callable, Iterator, Mapping, Optional, TypeVar, Union
 
+from lab import faults
 from lab.store import DEFAULT_PATH
-from lab.validation import ConfigError, UsageError
+from lab.validation import ConfigError, HelpFormatter, UsageError, add_options, option_values
 
-__all__ = ["SweepSettings", "load_sweep", "run_claimed", "opened", "StoreArg"]
+__all__ = ["SweepSettings", "load_sweep", "run_claimed", "opened", "StoreArg", "SweepCommand"]
 
 S = TypeVar("S")
 # What a side's ``run_sweep`` takes: the store's path, or that side's store open for writing.
@@ -86,3 +88,75 @@ def run_claimed(store, todo: dict, run: Callable[[dict], None]) -> dict:
     finally:
         store.release()
     return mine
+
+
+class SweepCommand:
+    """The skeleton of a sweep command (``lmclsvi sweep``, ``lmclsvi train-sweep``): a side
+    subclasses it with its settings class, how it names sweeps and what each step does, and
+    ``register`` adds the command; ``__call__(args, extra)`` is the command's handler.
+
+    The order is the contract: the options, the whole sweep and the store are checked
+    (``check``) before anything is printed and before the store is created or changed; a dry
+    run (``--dry-run``) prints the plan and writes nothing; a run prints what it did
+    (``run``); an interrupt (Ctrl-C, SIGTERM) and a refused write (a full disk) say what was
+    kept (``kept``) and how to resume.
+    """
+
+    name = ""                          # the command's word
+    settings_class: type = SweepSettings
+
+    def load(self, spec: str):
+        """The sweep ``spec`` names (a preset or a sweep file): ``load_sweep``'s answer."""
+        raise NotImplementedError
+
+    def check(self, sweep, settings, dry_run: bool):
+        """Refuse all that can be refused, writing nothing; returns what ``dry_run`` and
+        ``run`` need (what the store holds)."""
+        raise NotImplementedError
+
+    def dry_run(self, sweep, settings, state, args) -> None:
+        """Print the plan (what is left and what it costs)."""
+        raise NotImplementedError
+
+    def run(self, sweep, settings, state, progress: bool) -> str:
+        """Run what is left; returns the closing line."""
+        raise NotImplementedError
+
+    def kept(self, sweep, settings) -> str:
+        """What a stopped sweep left in the store (read again: another process may write)."""
+        raise NotImplementedError
+
+    def register(self, sub, help: str, description: str, **parser_options):
+        """Add the command to an argparse subparsers object: the sweep, the settings' options
+        (generated from ``settings_class``), ``--dry-run`` and ``--no-progress``."""
+        parser = sub.add_parser(self.name, help=help, description=description,
+                                formatter_class=HelpFormatter, **parser_options)
+        parser.add_argument("sweep", help="a preset name or a .toml sweep file")
+        fields = add_options(parser, self.settings_class, title="where and how")
+        parser.add_argument("--dry-run", action="store_true",
+                            help="print the grid and what it will cost, run nothing, write "
+                                 "nothing")
+        parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+        parser.set_defaults(run=self, sweep_fields=fields)
+        return parser
+
+    def __call__(self, args, extra) -> int:
+        if extra:
+            raise UsageError(f"{self.name}: unexpected argument {extra[0]!r}")
+        settings = self.settings_class(**option_values(args, args.sweep_fields))
+        sweep = self.load(args.sweep)
+        state = self.check(sweep, settings, args.dry_run)
+        if args.dry_run:
+            self.dry_run(sweep, settings, state, args)
+            return 0
+        try:
+            done = self.run(sweep, settings, state, progress=not args.no_progress)
+        except KeyboardInterrupt as err:           # Ctrl-C or SIGTERM (lab.faults)
+            print(f"interrupted: {self.kept(sweep, settings)}; rerun the same command to "
+                  f"resume", file=sys.stderr)
+            return faults.exit_status(err)
+        except faults.WriteFailed as err:
+            raise faults.WriteFailed(f"{err} ({self.kept(sweep, settings)}); free space and "
+                                     f"rerun the same command to resume") from None
+        print(done)
+        return 0

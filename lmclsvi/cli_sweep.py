@@ -16,14 +16,12 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
-import sys
 from pathlib import Path
 
-from lab import faults
 from lab import sweep as sweep_settings
 from lab.cli import extensions, open_csv
 from lab.store import DEFAULT_PATH
-from lab.validation import HelpFormatter, UsageError, add_options, option_values
+from lab.validation import HelpFormatter, UsageError
 
 from .results import Store
 
@@ -33,10 +31,8 @@ EXPORTS_GROUP = "lmclsvi.results_export"
 
 def register_sweep(sub) -> None:
     """Add ``sweep`` to an argparse subparsers object."""
-    formatter = HelpFormatter
-    sweep = sub.add_parser(
-        "sweep", help="run a preset or a TOML sweep file into the results store",
-        formatter_class=formatter,
+    TheorySweep().register(
+        sub, help="run a preset or a TOML sweep file into the results store",
         description="Run every (MDP, agent, K) x seeds setting of a sweep into the SQLite store. "
                     "Re-running the same sweep skips finished runs, so an interrupted sweep "
                     "(even kill -9) resumes where it stopped, losing only the runs in flight. "
@@ -47,12 +43,6 @@ def register_sweep(sub) -> None:
                     "testbed-rl-theory (theory mode there: hours). The sweep-file format is in "
                     "docs/theory.md (\"Sweeps, the results store, ...\") and in "
                     "lmclsvi/sweepfile.py.")
-    sweep.add_argument("sweep", help="a preset name (lmclsvi.presets.PRESETS: smoke, demo, quick, "
-                                     "paper, testbed, ...) or a .toml file")
-    sweep_fields = add_options(sweep, SweepSettings, title="where and how")
-    sweep.add_argument("--dry-run", action="store_true", help="print the grid and its cost, run nothing")
-    sweep.add_argument("--no-progress", action="store_true")
-    sweep.set_defaults(run=cmd_sweep, sweep_fields=sweep_fields)
 
 
 def register_results(sub) -> None:
@@ -129,55 +119,57 @@ def _list_tasks(tasks) -> None:
         print(f"  ... and {len(tasks) - _LISTED} more")
 
 
-def cmd_sweep(args, extra) -> int:
-    """Everything that can be refused is checked before the first line is printed and before
-    the store is created: the options, the whole sweep file, the store file."""
-    from .sweep import check_budget, pending_tasks, projected_cost, run_sweep
-    _no_extra(extra)
-    settings = SweepSettings(**option_values(args, args.sweep_fields))
-    sweep = load_sweep(args.sweep)
-    if args.dry_run:                   # reads the store if there is one; creates nothing
-        if Path(settings.store).exists():
+class TheorySweep(sweep_settings.SweepCommand):
+    """``lmclsvi sweep``: the theory kind on ``lab.sweep.SweepCommand``'s skeleton; a unit of
+    work is a task (one setting, its seeds vmapped), stored whole or not at all."""
+
+    name = "sweep"
+    settings_class = SweepSettings
+
+    def load(self, spec):
+        return load_sweep(spec)
+
+    def check(self, sweep, settings, dry_run):
+        """The pending tasks, read without writing; refuses a grid this machine cannot hold."""
+        from .sweep import check_budget, pending_tasks
+        self._pending = None
+        if Path(settings.store).exists():  # refused before the store is created or changed
             with Store(settings.store, readonly=True) as store:
                 todo = pending_tasks(sweep, store)
         else:
             todo = list(sweep.tasks)
         check_budget(todo, settings.store)
+        return todo
+
+    def _header(self, sweep, settings, todo) -> None:
+        from .sweep import projected_cost
         print(f"sweep {sweep.name}: {projected_cost(sweep)}")
         print(f"{len(sweep.tasks) - len(todo)} of {len(sweep.tasks)} tasks already in "
               f"{settings.store}")
+
+    def dry_run(self, sweep, settings, todo, args):
+        self._header(sweep, settings, todo)
         _list_tasks(todo)
-        return 0
-    if Path(settings.store).exists():  # refused before the store is created or changed
-        with Store(settings.store, readonly=True) as store:
-            check_budget(pending_tasks(sweep, store), settings.store)
-    else:
-        check_budget(list(sweep.tasks), settings.store)
-    with Store(settings.store) as store:
-        todo = None                    # an interrupt may land before the pending tasks are known
-        try:
+
+    def run(self, sweep, settings, todo, progress):
+        from .sweep import pending_tasks, run_sweep
+        with Store(settings.store) as store:
             todo = pending_tasks(sweep, store)
-            print(f"sweep {sweep.name}: {projected_cost(sweep)}")
-            print(f"{len(sweep.tasks) - len(todo)} of {len(sweep.tasks)} tasks already in "
-                  f"{settings.store}")
+            self._pending = len(todo)
+            self._header(sweep, settings, todo)
             n = run_sweep(sweep, store, settings.executor, settings.workers, settings.address,
-                          progress=not args.no_progress)
-        except KeyboardInterrupt as err:       # Ctrl-C or SIGTERM (lab.faults)
+                          progress=progress)
             left = len(pending_tasks(sweep, store))
-            stored = 0 if todo is None else len(todo) - left
-            print(f"interrupted: {stored} tasks stored this time, {left} left; rerun "
-                  f"the same command to resume", file=sys.stderr)
-            return faults.exit_status(err)
-        except faults.WriteFailed as err:
+        others = f"; {left} tasks being run by another sweep on this store" if left else ""
+        return f"done: {n} tasks run{others}; results in {settings.store}"
+
+    def kept(self, sweep, settings):
+        from .sweep import pending_tasks
+        if self._pending is None:          # stopped before the pending tasks were known
+            return "0 tasks stored this time; every task committed before it is kept"
+        with Store(settings.store, readonly=True) as store:
             left = len(pending_tasks(sweep, store))
-            stored = 0 if todo is None else len(todo) - left
-            raise faults.WriteFailed(f"{err} ({stored} tasks stored this time, "
-                                     f"{left} left); free space and rerun the same command to "
-                                     f"resume") from None
-        left = len(pending_tasks(sweep, store))
-    others = f"; {left} tasks being run by another sweep on this store" if left else ""
-    print(f"done: {n} tasks run{others}; results in {settings.store}")
-    return 0
+        return f"{self._pending - left} tasks stored this time, {left} left"
 
 
 def cmd_results_ls(args, extra) -> int:

@@ -2,27 +2,27 @@
 resumable, locally or on Ray (extra 'deep'; Ray: extra 'distributed').
 
     lmclsvi train-sweep FILE|PRESET --store S [--executor local|ray] [--address HOST:PORT]
-                        [--workers N] [--dry-run]
+                        [--workers N] [--dry-run [--calibrate]]
 
 ``register(subparsers)`` adds it (entry point ``train-sweep`` of ``lmclsvi.commands``).
 Errors are one line (``InputError``), exit 2; everything that can be refused (options, the
 whole sweep file, the store, the stored runs' settings) is refused before any work and before
-the store is created. ``--dry-run`` writes nothing.
+the store is created. ``--dry-run`` writes nothing and answers in seconds from the store's
+logged speeds (``pets.cost``); ``--dry-run --calibrate`` also times a short run of each setting
+the store holds no speed for.
 """
 from __future__ import annotations
 
 import dataclasses
-import sys
 from pathlib import Path
 from typing import Optional
 
 from lab import faults
 from lab import sweep as sweep_settings
 from lab.store import check_file
-from lab.validation import ConfigError, HelpFormatter, UsageError, add_options, \
-    integer, number, option_values
+from lab.validation import ConfigError, InputError, integer, number
 
-__all__ = ["register", "TrainSweepSettings", "load_sweep", "cmd_train_sweep"]
+__all__ = ["register", "TrainSweepSettings", "load_sweep", "TrainSweep"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,8 +40,8 @@ class TrainSweepSettings(sweep_settings.SweepSettings):
         cpus_per_run: the CPUs each run asks Ray for (number > 0).
         gpus_per_run: the GPUs each run asks Ray for (number >= 0); none: 1 where the Ray
             cluster has GPUs, else 0.
-        calibrate_steps: for --dry-run, learning steps of a short calibration run per setting
-            whose speed the store does not hold (integer >= 0; 0: stored speeds only).
+        calibrate_steps: for --dry-run --calibrate, learning steps of a short calibration run
+            per setting whose speed the store does not hold (integer >= 1).
     """
 
     cpus_per_run: float = 1.0
@@ -57,14 +57,14 @@ class TrainSweepSettings(sweep_settings.SweepSettings):
         if self.gpus_per_run is not None and self.gpus_per_run < 0:
             raise ConfigError(f"gpus_per_run must be a finite number >= 0 or none, got "
                               f"{self.gpus_per_run!r}")
-        integer("", "calibrate_steps", self.calibrate_steps, 0, 100_000)
+        integer("", "calibrate_steps", self.calibrate_steps, 1, 100_000)
 
 
 def register(sub) -> None:
     """Add ``train-sweep`` to an argparse subparsers object."""
     from .sweep_presets import PRESETS
-    parser = sub.add_parser(
-        "train-sweep", formatter_class=HelpFormatter, allow_abbrev=False,
+    parser = TrainSweep().register(
+        sub, allow_abbrev=False,
         help="run a deep-RL study (TOML file or figure preset) into the store, resumably",
         description="Train every (env, agent, fields) x seeds run of a sweep into the SQLite "
                     "store, each checkpointed every checkpoint_every steps. Re-running the "
@@ -73,13 +73,10 @@ def register(sub) -> None:
                     "checkpoint interval per run in flight. Presets: "
                     + ", ".join(PRESETS) + " (pets/sweep_presets.py says what each runs). "
                     "The file format is in the README and in pets/sweepfile.py.")
-    parser.add_argument("sweep", help="a preset name or a .toml sweep file")
-    fields = add_options(parser, TrainSweepSettings, title="where and how")
-    parser.add_argument("--dry-run", action="store_true",
-                        help="print the grid and its projected wall time, run nothing, write "
-                             "nothing")
-    parser.add_argument("--no-progress", action="store_true")
-    parser.set_defaults(run=cmd_train_sweep, train_sweep_fields=fields)
+    parser.add_argument("--calibrate", action="store_true",
+                        help="with --dry-run: time a short run (--calibrate-steps) of each "
+                             "setting the store holds no speed for (minutes: it compiles "
+                             "and trains); without it the dry run answers in seconds")
 
 
 def load_sweep(spec: str):
@@ -89,109 +86,63 @@ def load_sweep(spec: str):
     return sweep_settings.load_sweep(spec, PRESETS, preset, load_path)
 
 
-def _hours(seconds: Optional[float]) -> str:
-    if seconds is None:
-        return "?"
-    return f"{seconds / 3600:.2f} h" if seconds >= 3600 else f"{seconds / 60:.1f} min"
-
-
 def _stored(path: str):
     """(run status, stored speeds) read from an existing store without writing; empty if none."""
     from .results import Store
     if not Path(path).exists():
         return {}, []
-    store = Store(path, readonly=True)          # refuses a file that is not a store
-    try:
+    with Store(path, readonly=True) as store:          # refuses a file that is not a store
         return store.run_status(), store.speeds()
-    finally:
-        store.close()
 
 
-def cmd_train_sweep(args, extra) -> int:
-    from . import sweep as runner
-    if extra:
-        raise UsageError(f"unexpected argument {extra[0]!r}")
-    settings = TrainSweepSettings(**option_values(args, args.train_sweep_fields))
-    deep = load_sweep(args.sweep)
-    if not args.dry_run:
-        check_file(settings.store, writing=True)
-    status, speeds = _stored(settings.store)
-    plan = runner.plan(deep, status)            # refuses runs stored with other settings
-    runner.check_budget(plan)                   # refuses buffers this machine cannot hold
-    print(f"train-sweep {deep.name}: {deep.n_runs} runs ({len(deep.unique())} distinct), "
-          f"{len(plan.done)} done and {len(plan.failed)} failed in {settings.store}, "
-          f"{len(plan.todo)} to train")
-    if args.dry_run:
+class TrainSweep(sweep_settings.SweepCommand):
+    """``lmclsvi train-sweep``: the deep kind on ``lab.sweep.SweepCommand``'s skeleton; a unit
+    of work is a run, resumed from its checkpoint."""
+
+    name = "train-sweep"
+    settings_class = TrainSweepSettings
+
+    def load(self, spec):
+        return load_sweep(spec)
+
+    def check(self, deep, settings, dry_run):
+        """The plan (refuses runs stored with other settings, and buffers this machine cannot
+        hold) and the store's logged speeds."""
+        from . import sweep as runner
+        if not dry_run:
+            check_file(settings.store, writing=True)
+        status, speeds = _stored(settings.store)
+        plan = runner.plan(deep, status)
+        runner.check_budget(plan)
+        print(f"train-sweep {deep.name}: {deep.n_runs} runs ({len(deep.unique())} distinct), "
+              f"{len(plan.done)} done and {len(plan.failed)} failed in {settings.store}, "
+              f"{len(plan.todo)} to train")
+        return plan, speeds
+
+    def dry_run(self, deep, settings, state, args):
         from . import cost
-        _print_plan(cost.projection(plan, cost.stored_speeds(speeds), settings.calibrate_steps),
-                    settings)
-        return 0
-    try:
+        plan, speeds = state
+        steps = settings.calibrate_steps if args.calibrate else 0
+        rows = cost.projection(plan, cost.stored_speeds(speeds), steps)
+        print(cost.format_projection(rows, settings.workers, steps))
+
+    def run(self, deep, settings, state, progress):
+        from . import sweep as runner
         done = runner.run_sweep(deep, settings.store, settings.executor, settings.workers,
                                 settings.address, settings.cpus_per_run, settings.gpus_per_run,
-                                progress=not args.no_progress)
-    except KeyboardInterrupt as err:           # Ctrl-C or SIGTERM (lab.faults)
-        print(f"interrupted: {_kept(deep, settings.store)}; rerun the same command to resume",
-              file=sys.stderr)
-        return faults.exit_status(err)
-    except faults.WriteFailed as err:
-        raise faults.WriteFailed(f"{err} ({_kept(deep, settings.store)}); free space and rerun "
-                                 f"the same command to resume") from None
-    print(f"done: {len(done.todo)} runs trained or resumed; results in {settings.store}")
-    return 0
+                                progress=progress)
+        return f"done: {len(done.todo)} runs trained or resumed; results in {settings.store}"
 
-
-def _kept(deep, store: str) -> str:
-    """What a stopped sweep left: runs done, runs that resume from a checkpoint (or, where
-    the store cannot even be read now, as on a full disk, that what was committed is kept)."""
-    from lab.validation import InputError
-
-    from . import sweep as runner
-    try:
-        the_plan = runner.plan(deep, _stored(store)[0])
-    except (InputError, faults.WriteFailed):
-        return "every interval committed before it is kept"
-    ckdir = runner.checkpoint_dir_for(store)
-    resumable = sum((ckdir / f"{rid}.pkl").exists() for rid in the_plan.todo)
-    return (f"{len(the_plan.done)} of {len(deep.unique())} runs done, {resumable} more resume "
-            f"from their checkpoints, {len(the_plan.todo) - resumable} from step 0")
-
-
-def _print_plan(rows, settings) -> None:
-    """One line per setting (its seeds together): steps left, speed, projected time per run
-    and what it is made of; then the total, compilation included."""
-    groups: dict[str, list] = {}
-    for spec, left, cost, source, compile_s in rows:
-        groups.setdefault(spec.label, []).append((spec, left, cost, source, compile_s))
-    print(f"  {'label':<44} {'env':<21} {'runs':>4} {'steps left':>10} {'steps/s':>8} "
-          f"{'per run':>9}  {'of which evals / model':>22}  speed")
-    for i, (label, group) in enumerate(groups.items()):
-        if i == 100:
-            print(f"  ... and {len(groups) - 100} more settings")
-            break
-        spec, left, cost, source, compile_s = group[0]
-        sps = f"{left / cost.train:.1f}" if cost and cost.train > 0 else "?"
-        parts = f"{_hours(cost.evals)} / {_hours(cost.model)}" if cost else ""
-        extra = f", compile {compile_s:.0f} s" if compile_s is not None else ""
-        print(f"  {label[:44]:<44} {spec.config().env:<21} {len(group):>4} {left:>10,} "
-              f"{sps:>8} {_hours(cost.total if cost else None):>9}  {parts:>22}  {source}{extra}")
-    known = [r for r in rows if r[2] is not None]
-    unknown = len(rows) - len(known)
-    if not known:
-        print(f"projected: unknown ({unknown} runs, no stored speed; --calibrate-steps N "
-              f"measures one)")
-        return
-    runs = sum(r[2].total for r in known)
-    # Agents are cached per process: a setting compiles once in each worker that runs it.
-    compiles = sum(g[0][4] * min(settings.workers, len(g)) for g in groups.values()
-                   if g[0][4] is not None)
-    evals, model = sum(r[2].evals for r in known), sum(r[2].model for r in known)
-    print(f"projected: {_hours(runs + compiles)} for {len(known)} runs (evaluations "
-          f"{_hours(evals)}, model rounds {_hours(model)}, compilation {_hours(compiles)}), "
-          f"~{_hours((runs + compiles) / settings.workers)} with {settings.workers} worker(s)"
-          + (f"; {unknown} runs without a measured speed" if unknown else "")
-          + f". Speeds: the store's logged steps/s for the same settings (compilation not "
-            f"included), else a {settings.calibrate_steps}-step calibration at this machine's "
-            f"present load (evaluations counted at the time limit: an upper bound; refits at "
-            f"the calibration's epochs, which small data sets need more of); not foreseen: "
-            f"another load, or workers beyond the cores")
+    def kept(self, deep, settings):
+        """What a stopped sweep left: runs done, runs that resume from a checkpoint (or, where
+        the store cannot even be read now, as on a full disk, that what was committed is
+        kept)."""
+        from . import sweep as runner
+        try:
+            the_plan = runner.plan(deep, _stored(settings.store)[0])
+        except (InputError, faults.WriteFailed):
+            return "every interval committed before it is kept"
+        ckdir = runner.checkpoint_dir_for(settings.store)
+        resumable = sum((ckdir / f"{rid}.pkl").exists() for rid in the_plan.todo)
+        return (f"{len(the_plan.done)} of {len(deep.unique())} runs done, {resumable} more "
+                f"resume from their checkpoints, {len(the_plan.todo) - resumable} from step 0")

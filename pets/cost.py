@@ -1,10 +1,12 @@
 """What a deep sweep costs: measured speeds per setting and the projection of its runs.
 
 ``lmclsvi train-sweep NAME --dry-run`` (``pets.cli_sweep``) projects every unfinished run's
-wall time (``projection``): from the store's logged steps/s for the same setting
-(``stored_speeds``, keyed by ``speed_key``), else from a short calibration run on this
-machine (``calibrate`` -> ``Calibration``) priced by ``run_cost`` -> ``Cost``. The
-calibration reads the run's ``pets.timings`` records (``EvalTiming``, ``ModelRoundTiming``).
+wall time (``projection``) and prints it (``format_projection``): from the store's logged
+steps/s for the same setting (``stored_speeds``, keyed by ``speed_key``), else for the same
+agent and task, in seconds; with ``--calibrate``, a setting the store knows nothing of is
+timed by a short calibration run on this machine (``calibrate`` -> ``Calibration``) priced
+by ``run_cost`` -> ``Cost``. The calibration reads the run's ``pets.timings`` records
+(``EvalTiming``, ``ModelRoundTiming``).
 """
 from __future__ import annotations
 
@@ -22,7 +24,7 @@ from .sweepfile import RunSpec
 from .timings import Timings
 
 __all__ = ["speed_key", "stored_speeds", "Calibration", "calibrate", "Cost", "run_cost",
-           "ProjectedRun", "projection"]
+           "ProjectedRun", "projection", "format_projection"]
 
 
 def speed_key(config) -> str:
@@ -208,14 +210,29 @@ class ProjectedRun(NamedTuple):
     compile_s: Optional[float]
 
 
+def _agent_env(key: str) -> tuple:
+    d = json.loads(key)
+    return d.get("agent"), d.get("env")
+
+
 def projection(the_plan: Plan, speeds: dict[str, float], calibrate_steps: int = 0,
                measure: Optional[Callable] = None) -> list[ProjectedRun]:
-    """A ``ProjectedRun`` per unfinished run. Settings with a calibration-measured speed
-    are calibrated once per speed key when ``calibrate_steps`` > 0 (``measure(spec, steps)
-    -> Calibration``, default ``calibrate``); a stored speed (the run's own logged steps/s,
-    whose windows include its evaluations and model rounds, not its compilation) is used
-    alone where the store has one."""
+    """A ``ProjectedRun`` per unfinished run, from what is known without training:
+
+    * "stored": the store's logged steps/s for the same speed key (the run's windows include
+      its evaluations and model rounds, not its compilation);
+    * "similar": else the median logged steps/s of the store's runs of the same agent on the
+      same task with other fields (a network size, a batch: the coarse model of a setting
+      never run);
+    * "calibrated": else, when ``calibrate_steps`` > 0, a short timed run once per speed key
+      (``measure(spec, steps) -> Calibration``, default ``calibrate``: it compiles and
+      trains, so it takes minutes);
+    * "unknown": else.
+    """
     measure = measure or calibrate
+    similar: dict[tuple, list[float]] = {}
+    for key, sps in speeds.items():
+        similar.setdefault(_agent_env(key), []).append(sps)
     out, measured = [], {}
     for rid, spec in the_plan.todo.items():
         cfg = spec.config()
@@ -223,10 +240,12 @@ def projection(the_plan: Plan, speeds: dict[str, float], calibrate_steps: int = 
         left = cfg.steps - done
         key = speed_key(cfg)
         cost, compile_s = None, None
-        if key in speeds:
-            source = "stored"
-            if speeds[key] > 0:
-                cost = Cost(left / speeds[key], 0.0, 0.0)
+        like = similar.get((cfg.agent, cfg.env))
+        if key in speeds or (like and calibrate_steps == 0):
+            source = "stored" if key in speeds else "similar"
+            sps = speeds[key] if key in speeds else sorted(like)[len(like) // 2]
+            if sps > 0:
+                cost = Cost(left / sps, 0.0, 0.0)
         elif calibrate_steps > 0:
             if key not in measured:
                 measured[key] = measure(spec, calibrate_steps)
@@ -237,3 +256,57 @@ def projection(the_plan: Plan, speeds: dict[str, float], calibrate_steps: int = 
             source = "unknown"
         out.append(ProjectedRun(spec, left, cost, source, compile_s))
     return out
+
+
+def _hours(seconds: Optional[float]) -> str:
+    if seconds is None:
+        return "?"
+    return f"{seconds / 3600:.2f} h" if seconds >= 3600 else f"{seconds / 60:.1f} min"
+
+
+def format_projection(rows: list[ProjectedRun], workers: int, calibrate_steps: int = 0) -> str:
+    """The dry run's table: one line per setting (its seeds together): steps left, speed,
+    projected time per run and what it is made of, where the speed came from; then the
+    total, compilation included, on ``workers`` workers."""
+    groups: dict[str, list[ProjectedRun]] = {}
+    for row in rows:
+        groups.setdefault(row.spec.label, []).append(row)
+    lines = [f"  {'label':<44} {'env':<21} {'runs':>4} {'steps left':>10} {'steps/s':>8} "
+             f"{'per run':>9}  {'of which evals / model':>22}  speed"]
+    for i, (label, group) in enumerate(groups.items()):
+        if i == 100:
+            lines.append(f"  ... and {len(groups) - 100} more settings")
+            break
+        spec, left, cost, source, compile_s = group[0]
+        sps = f"{left / cost.train:.1f}" if cost and cost.train > 0 else "?"
+        parts = f"{_hours(cost.evals)} / {_hours(cost.model)}" if cost else ""
+        extra = f", compile {compile_s:.0f} s" if compile_s is not None else ""
+        lines.append(f"  {label[:44]:<44} {spec.config().env:<21} {len(group):>4} {left:>10,} "
+                     f"{sps:>8} {_hours(cost.total if cost else None):>9}  {parts:>22}  "
+                     f"{source}{extra}")
+    known = [r for r in rows if r.cost is not None]
+    unknown = len(rows) - len(known)
+    if not known:
+        lines.append(f"projected: unknown ({unknown} runs, no stored speed; --calibrate "
+                     f"measures one)")
+        return "\n".join(lines)
+    runs = sum(r.cost.total for r in known)
+    # Agents are cached per process: a setting compiles once in each worker that runs it.
+    compiles = sum(g[0].compile_s * min(workers, len(g)) for g in groups.values()
+                   if g[0].compile_s is not None)
+    evals, model = sum(r.cost.evals for r in known), sum(r.cost.model for r in known)
+    how = ("the store's logged steps/s for the same settings, else for the same agent and task "
+           "(\"similar\"; compilation not included)")
+    if calibrate_steps:
+        how += (f", else a {calibrate_steps}-step calibration at this machine's present load "
+                f"(evaluations counted at the time limit: an upper bound; refits at the "
+                f"calibration's epochs, which small data sets need more of); not foreseen: "
+                f"another load, or workers beyond the cores")
+    lines.append(f"projected: {_hours(runs + compiles)} for {len(known)} runs (evaluations "
+                 f"{_hours(evals)}, model rounds {_hours(model)}, compilation "
+                 f"{_hours(compiles)}), ~{_hours((runs + compiles) / workers)} with {workers} "
+                 f"worker(s)"
+                 + (f"; {unknown} runs without a known speed (--calibrate measures them)"
+                    if unknown else "")
+                 + f". Speeds: {how}")
+    return "\n".join(lines)

@@ -305,11 +305,32 @@ def test_dry_run_prints_the_grid_and_cost_from_stored_speeds_and_writes_nothing(
     assert "0 done and 0 failed" in out and "2 to train" in out
     assert "240" in out and out.count("stored") >= 2 and not calls   # 480 - 240 left, stored speeds
     assert "projected:" in out and "with 1 worker(s)" in out
+    # Settings the store never ran: no training unless --calibrate asks for it.
     assert main(["train-sweep", "fig2-reduced", "--store", "new.sqlite", "--dry-run",
                  "--workers", "2"]) == 0
     out = capsys.readouterr().out
+    assert not calls and "unknown" in out and "--calibrate measures" in out
+    assert main(["train-sweep", "fig2-reduced", "--store", "new.sqlite", "--dry-run",
+                 "--workers", "2", "--calibrate"]) == 0
+    out = capsys.readouterr().out
     assert "calibrated" in out and len(calls) == 2 and "with 2 worker(s)" in out
     assert _digests(tmp_path) == before and not (tmp_path / "new.sqlite").exists()
+
+
+def test_a_dry_run_prices_a_setting_never_run_from_the_same_agent_and_task(
+        uninterrupted, tmp_path, capsys, monkeypatch):
+    """Another network size of a stored (agent, task): its speed is the stored runs' median
+    ("similar"), in seconds, with no calibration run."""
+    import shutil
+    shutil.copy(uninterrupted / "clean.sqlite", tmp_path / "s.sqlite")
+    wider = tmp_path / "wider.toml"
+    wider.write_text(TINY.replace("hidden = [16, 16]", "hidden = [32, 32]"))
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(cost_model, "calibrate", lambda spec, steps: pytest.fail("calibrated"))
+    assert main(["train-sweep", str(wider), "--store", "s.sqlite", "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "2 to train" in out and out.count("similar") >= 2 and "unknown" not in out
+    assert "projected:" in out and "without a known speed" not in out
 
 
 def test_a_run_stored_with_other_evaluation_settings_is_refused_in_one_line(
