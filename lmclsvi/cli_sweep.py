@@ -224,8 +224,8 @@ def cmd_results_export(args, extra) -> int:
 def cmd_report(args, extra) -> int:
     from . import analysis
     _no_extra(extra)
-    with Store(args.store, readonly=True) as store:
-        runs = store.runs(sweep=args.sweep)
+    with Store(args.store, readonly=True) as store:     # the report reads no diagnostics
+        runs = store.runs(sweep=args.sweep, diagnostics=False)
     if not runs:
         raise UsageError(f"no runs in {args.store}" + (f" for sweep {args.sweep!r}" if args.sweep else ""))
     rep = analysis.report(runs)

@@ -91,11 +91,35 @@ def bootstrap_ci(samples: np.ndarray, statistic=np.mean, level: float = 0.95,
 
 
 def loglog_slope(x: np.ndarray, y: np.ndarray) -> float:
-    """Least-squares slope of log y against log x (y > 0)."""
+    """Least-squares slope of log y against log x over the points with y > 0 (NaN for fewer
+    than two such points, or one x). The closed form of a line's fit, cov(log x, log y) /
+    var(log x): the bootstraps call this hundreds of thousands of times, where ``np.polyfit``
+    cost most of a report's time (both agree to rounding)."""
     keep = y > 0
     if keep.sum() < 2:
         return float("nan")
-    return float(np.polyfit(np.log(x[keep]), np.log(y[keep]), 1)[0])
+    lx, ly = np.log(x[keep]), np.log(y[keep])
+    dx = lx - lx.mean()
+    var = float(dx @ dx)
+    return float(dx @ (ly - ly.mean())) / var if var > 0 else float("nan")
+
+
+def loglog_slopes(x: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """``loglog_slope(x, y)`` for every row y of ``ys`` (R, P), at once where a row is all
+    positive (the bootstraps' replicates), one by one where it is not."""
+    ys = np.asarray(ys, dtype=float)
+    out = np.empty(len(ys))
+    positive = np.all(ys > 0, axis=1)
+    lx = np.log(np.asarray(x, dtype=float))
+    dx = lx - lx.mean()
+    var = float(dx @ dx)
+    if positive.any():
+        ly = np.log(ys[positive])
+        out[positive] = ((ly - ly.mean(axis=1, keepdims=True)) @ dx / var if var > 0
+                         else np.nan)
+    for i in np.flatnonzero(~positive):
+        out[i] = loglog_slope(x, ys[i])
+    return out
 
 
 def exponent_in_T(group: Group) -> tuple[float, tuple[float, float], np.ndarray]:
@@ -130,7 +154,7 @@ def exponent_in_T_curve(group: Group) -> tuple[float, tuple[float, float]]:
         return slope, (slope, slope)
     rng = np.random.default_rng(0)
     idx = rng.integers(0, len(curves), (N_BOOTSTRAP, len(curves)))
-    boot = np.array([loglog_slope(T, curves[i].mean(axis=0)) for i in idx])
+    boot = loglog_slopes(T, curves[idx].mean(axis=1))
     boot = boot[np.isfinite(boot)]
     return slope, (float(np.quantile(boot, 0.025)), float(np.quantile(boot, 0.975)))
 
@@ -144,18 +168,23 @@ def exponent_in_T_increments(group: Group) -> tuple[float, tuple[float, float]]:
     mid = np.sqrt(edges[1:] * edges[:-1].astype(float))
     width = np.diff(edges).astype(float)
 
-    def estimate(cum):
-        per_episode = np.diff(cum[:, edges - 1].mean(axis=0)) / width
-        if per_episode[-1] < REGRET_FLOOR:
-            return 0.0              # the regret stopped (only float rounding is left): R ~ T^0
-        return 1.0 + loglog_slope(mid, per_episode)
+    at_edges = group.cumulative[:, edges - 1]       # resample these columns, not all K
 
-    value = estimate(group.cumulative)
-    if len(group.cumulative) < 2 or not np.isfinite(value):
+    def estimate(curves):
+        """The exponent of each seed-mean curve (R, P): 0 where the regret stopped (only
+        float rounding is left: R ~ T^0)."""
+        per_episode = np.diff(curves, axis=1) / width
+        stopped = per_episode[:, -1] < REGRET_FLOOR
+        return np.where(stopped, 0.0, 1.0 + loglog_slopes(mid, np.where(
+            stopped[:, None], 1.0, per_episode)))
+
+    value = float(estimate(at_edges.mean(axis=0)[None])[0])
+    if len(at_edges) < 2 or not np.isfinite(value):
         return value, (value, value)
     rng = np.random.default_rng(0)
-    n = len(group.cumulative)
-    boot = np.array([estimate(group.cumulative[rng.integers(0, n, n)]) for _ in range(N_BOOTSTRAP)])
+    n = len(at_edges)
+    idx = np.stack([rng.integers(0, n, n) for _ in range(N_BOOTSTRAP)])   # the same draws
+    boot = estimate(at_edges[idx].mean(axis=1))
     boot = boot[np.isfinite(boot)]
     return value, (float(np.quantile(boot, 0.025)), float(np.quantile(boot, 0.975)))
 

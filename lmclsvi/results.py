@@ -57,7 +57,8 @@ CREATE INDEX IF NOT EXISTS runs_by_sweep ON runs (sweep, label);
 
 
 class RunRecord(NamedTuple):
-    """One stored run. ``regret`` (K,), ``diagnostics`` name -> array; the rest as columns."""
+    """One stored run. ``regret`` (K,), ``diagnostics`` name -> array (None where the reader
+    asked for none: ``Store.runs(diagnostics=False)``); the rest as columns."""
 
     config_hash: str
     seed: int
@@ -76,7 +77,7 @@ class RunRecord(NamedTuple):
     seconds: float
     package_version: str
     regret: np.ndarray
-    diagnostics: dict
+    diagnostics: dict | None
 
     @property
     def agent(self) -> str:
@@ -176,8 +177,14 @@ class Store(lab_store.Store):
             return set()
         return set(self.db.execute("SELECT config_hash, seed FROM runs").fetchall())
 
-    def runs(self, sweep: str | None = None, **where: Any) -> list[RunRecord]:
-        """Stored runs, optionally filtered by sweep and by column equality (``agent=...``)."""
+    def runs(self, sweep: str | None = None, diagnostics: bool = True,
+             **where: Any) -> list[RunRecord]:
+        """Stored runs, optionally filtered by sweep and by column equality (``agent=...``).
+
+        ``diagnostics=False`` leaves every run's diagnostic arrays unread (``diagnostics`` is
+        then None): they are most of a store's bytes (the per-episode kappa, J, t* of every
+        step), and what reads only the regret (``lmclsvi report``) need not decode them.
+        """
         clauses, args = [], []
         if sweep is not None:
             clauses.append("sweep = ?")
@@ -191,7 +198,8 @@ class Store(lab_store.Store):
             return []
         sql = ("SELECT config_hash, seed, sweep, label, family, mdp_params, agent_config, n_states, "
                "feature_dim, action_dim, horizon, n_episodes, v_star, gap_bound, seconds, "
-               "package_version, regret, diagnostics FROM runs")
+               "package_version, regret, " + ("diagnostics" if diagnostics else "NULL") +
+               " FROM runs")
         if clauses:
             sql += " WHERE " + " AND ".join(clauses)
         sql += " ORDER BY id"
@@ -201,7 +209,7 @@ class Store(lab_store.Store):
              regret, diag) = row
             out.append(RunRecord(h, seed, sw, label, family, json.loads(mdp), json.loads(agent),
                                  S, d, m, H, K, v, gap, secs, ver, _from_bytes(regret),
-                                 _diagnostics_from(diag)))
+                                 None if diag is None else _diagnostics_from(diag)))
         return out
 
     def summary(self) -> list[tuple]:

@@ -174,3 +174,45 @@ def test_scaling_smoke_gives_algorithm3_a_sqrt_T_exponent_on_pl_curved(tmp_path)
         assert 0.3 <= alg3[key] <= 0.7, (key, alg3[key])
     assert rows[("T:eps-greedy (0.1)", "pl-curved")]["exponent_T_increments"] > 0.8
     assert rows[("T:Alg. 3 (beta = 1)", "pl-bump")]["exponent_T_increments"] == 0.0
+
+
+def test_loglog_slopes_is_loglog_slope_row_by_row_and_the_exact_slope_of_a_power_law():
+    rng = np.random.default_rng(3)
+    x = np.geomspace(10, 1000, 12)
+    ys = np.exp(rng.normal(size=(50, 12))) * x ** 0.5
+    ys[7, 3] = 0.0                          # a row with a point left out
+    ys[9, :11] = -1.0                       # a row with one positive point: no slope
+    got = exponents.loglog_slopes(x, ys)
+    want = [exponents.loglog_slope(x, y) for y in ys]
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+    assert np.isnan(got[9]) and np.isnan(want[9])
+    # Closed form and np.polyfit agree; an exact power law has its exponent.
+    keep = ys[0] > 0
+    assert exponents.loglog_slope(x, ys[0]) == pytest.approx(
+        np.polyfit(np.log(x[keep]), np.log(ys[0][keep]), 1)[0], rel=1e-12)
+    assert exponents.loglog_slope(x, 3 * x ** 0.75) == pytest.approx(0.75, rel=1e-12)
+
+
+def test_the_report_reads_the_regret_but_no_diagnostic_array(tmp_path):
+    """``Store.runs(diagnostics=False)`` gives the same runs without decoding a diagnostic:
+    a store whose diagnostics blobs are unreadable still reports, with the same numbers."""
+    import sqlite3
+
+    from lmclsvi.results import Store
+    k = np.arange(1, 201)
+    records = [_record("T:lmc-lsvi", _increments(c * np.sqrt(5 * k)), seed=s)._replace(
+        diagnostics={"kappa": np.full(200, 2.0)}) for s, c in enumerate((1.0, 1.3, 0.8))]
+    path = tmp_path / "s.sqlite"
+    with Store(path) as store:
+        store.add_task(records)
+        full = store.runs()
+    with sqlite3.connect(path) as db:
+        db.execute("UPDATE runs SET diagnostics = x'00'")       # not an .npz any more
+    with Store(path, readonly=True) as store:
+        lazy = store.runs(diagnostics=False)
+        with pytest.raises(Exception):
+            store.runs()
+    assert all(r.diagnostics is None for r in lazy) and full[0].diagnostics["kappa"][0] == 2.0
+    for a, b in zip(full, lazy):
+        np.testing.assert_array_equal(a.regret, b.regret)
+    assert analysis.report(lazy) == analysis.report(full)
