@@ -20,7 +20,7 @@ import jax
 import numpy as np
 
 from lab.validation import ConfigError
-from . import pomp, presets, sac
+from . import hyperparameters, pomp, sac
 from .learner import LearnerFactory
 
 __all__ = ["ActInputs", "DeepAgent", "DEEP_AGENTS", "AGENTS", "agent_row", "policy_sample",
@@ -119,7 +119,7 @@ class DeepAgent(NamedTuple):
       label: its curve's name in the figures (``paper_figures.pets_learning_curves``); with
         chains, the action search, n and burn-in follow it in parentheses.
       paper: its ``preset = "paper"`` values, ``preset(env) -> (overrides, sources)``
-        (``pets.presets``), or None: it has none, and asking for them is refused.
+        (``pets.hyperparameters``), or None: it has none, and asking for them is refused.
       thompson_fields: the ``thompson`` fields that enter its run id (None: all of them).
       search_labels: the paper's names of the agent by action search, where they differ
         from ``label`` (PETS-POMP: GB- with Adam, GF- with DBAS).
@@ -144,29 +144,30 @@ _MODEL = ("mbpo", "dynamics")
 DEEP_AGENTS: dict[str, DeepAgent] = {
     "sac": DeepAgent(act=policy_sample, learner=sac.make, chains=False, model_round=False,
                      epsilon=False, own_rng=False, configs=("sac",), label="SAC",
-                     paper=presets.none),
+                     paper=hyperparameters.none),
     "pets-sac": DeepAgent(act=thompson_or_policy, learner=sac.make, chains=True,
                           model_round=False, epsilon=True, own_rng=False,
-                          configs=("sac",) + _PETS, label="PETS-SAC", paper=presets.pets_sac),
+                          configs=("sac",) + _PETS, label="PETS-SAC",
+                          paper=hyperparameters.pets_sac),
     "mbpo": DeepAgent(act=policy_sample, learner=sac.make, chains=False, model_round=True,
                       epsilon=False, own_rng=False, configs=("sac",) + _MODEL, label="MBPO",
-                      paper=presets.mbpo),
+                      paper=hyperparameters.mbpo),
     "pets-mbpo": DeepAgent(act=thompson_or_policy, learner=sac.make, chains=True,
                            model_round=True, epsilon=True, own_rng=False,
                            configs=("sac",) + _PETS + _MODEL, label="PETS-MBPO",
-                           paper=presets.pets_mbpo),
+                           paper=hyperparameters.pets_mbpo),
     "pomp": DeepAgent(act=plan, learner=pomp.make, chains=False, model_round=True,
                       epsilon=False, own_rng=False, configs=("sac",) + _MODEL + ("pomp",),
-                      label="POMP", paper=presets.pomp),
+                      label="POMP", paper=hyperparameters.pomp),
     "pets-pomp": DeepAgent(act=thompson_or_plan, learner=pomp.make, chains=True,
                            model_round=True, epsilon=True, own_rng=True,
                            configs=("sac",) + _PETS + _MODEL + ("pomp",), label="PETS-POMP",
-                           paper=presets.pets_pomp,
+                           paper=hyperparameters.pets_pomp,
                            search_labels={"adam": "GB-PETS-POMP", "dbas": "GF-PETS-POMP"}),
     "eps-sac": DeepAgent(act=uniform_or_policy, learner=sac.make, chains=False,
                          model_round=False, epsilon=True, own_rng=True,
                          configs=("sac", "thompson"), label="eps-uniform SAC",
-                         paper=presets.epsilon_only, thompson_fields=EPSILON_FIELDS),
+                         paper=hyperparameters.epsilon_only, thompson_fields=EPSILON_FIELDS),
 }
 AGENTS = tuple(DEEP_AGENTS)
 """The agents at import (``DEEP_AGENTS`` itself is what validation reads)."""

@@ -20,7 +20,7 @@ from .envs import ENVS, sparse_threshold
 from .langevin import LangevinConfig
 from .mbpo import MBPOConfig
 from .pomp import POMPConfig
-from .presets import PRESETS
+from .hyperparameters import PRESETS
 from .sac import SACConfig
 from .termination import termination_fn
 from .thompson import ThompsonConfig
@@ -131,7 +131,7 @@ def _model_free() -> tuple[str, ...]:
 
 
 def paper_preset(agent: str, env: str) -> tuple[dict, dict]:
-    """The paper's values for ``agent`` on ``env`` (its row's ``paper``, ``pets.presets``):
+    """The paper's values for ``agent`` on ``env`` (its row's ``paper``, ``pets.hyperparameters``):
     (overrides {field: value}, sources {field: "table / default"}).
 
     Raises:

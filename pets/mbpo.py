@@ -21,7 +21,7 @@ What MBPO adds to SAC's environment loop (``pets.train`` calls into this module)
    ``B - int(B · real_ratio)`` model ones (all real while the model buffer is empty).
 
 Constants: MBPO's public configs (``jannerm/mbpo``, ``examples/config/<env>/0.py``), see
-``pets.presets.MBPO_PAPER``; the defaults here are Hopper's.
+``pets.hyperparameters.MBPO_PAPER``; the defaults here are Hopper's.
 
 Rollouts run in chunks of ``rollout_chunk`` start states, each chunk one jitted ``lax.scan``
 over the ``k`` steps (compiled once per distinct ``k``).

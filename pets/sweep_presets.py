@@ -2,7 +2,7 @@
 format (``pets.sweepfile``), so each is also a worked example of it.
 
 Full presets, at the paper's budgets (``preset = "paper"``: Table 3 / Table 1 for the PETS
-settings, MBPO's public per-environment configs for MBPO and PETS-MBPO, ``pets.presets``).
+settings, MBPO's public per-environment configs for MBPO and PETS-MBPO, ``pets.hyperparameters``).
 Where the paper is silent, the choice is said here and in the preset's description:
 
 * ``fig1`` (PETS-MBPO vs MBPO, 5 seeds, "three continuous control tasks"): the paper does not

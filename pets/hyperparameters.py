@@ -1,4 +1,6 @@
-"""Per-environment PETS hyperparameters from the paper's tables (App. B.2).
+"""The paper's hyperparameters, per agent and environment: what ``preset = "paper"`` sets
+(App. B.2 and the base agents' published configs). The sweeps that reproduce figures are
+``pets.sweep_presets``; the theory side's sweeps are ``lmclsvi.presets``.
 
 Each row of the deep-agent table names its preset here (``pets.agents.DeepAgent.paper``): a
 function ``preset(env) -> (overrides {field: value}, sources {field: "table / default"})``
