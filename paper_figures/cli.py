@@ -141,7 +141,7 @@ def cmd_demo(args, extra) -> int:
     from lmclsvi.sweep import run_sweep
     from synthetic_mdps.summary import format_rows, summarize
 
-    from .theory import testbed_regret
+    from .testbed import testbed_regret
 
     _no_extra(extra)
     output_dir("--out", args.out)

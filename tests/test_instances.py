@@ -231,3 +231,38 @@ def test_crossing_of_curves_that_cross_twice_is_the_later_crossing():
     assert analysis.crossovers(analysis.group_settings(groups))[0]["crossing_episode"] is None
     groups = [_group("T:alg3", 0, 0.5 * greedy), _group("T:greedy", 0, greedy, agent="eps-greedy")]
     assert analysis.crossovers(analysis.group_settings(groups))[0]["crossing_episode"] == 1
+
+
+def test_figure_7_draws_every_agent_of_the_table_in_one_panel_and_in_its_own_style():
+    """Panels come from the agent table: each agent (and each setting figure 7 tells apart)
+    is in exactly one panel besides Algorithm 3 and greedy, in a style no other kind has."""
+    import lmclsvi
+    from paper_figures import testbed
+    kinds = set(lmclsvi.AGENTS) | {"greedy", "exact-posterior", "lmc-lsvi-exact long J"}
+    first, second = (members for _, members in testbed.panels(kinds))
+    assert first[0] == second[0] == "lmc-lsvi" and second[-1] == "greedy"
+    drawn = list(first[1:]) + [k for k in second[1:-1]]
+    assert sorted(drawn) == sorted(kinds - {"lmc-lsvi"}) and len(drawn) == len(set(drawn))
+    styles = [testbed.style(k) for k in kinds]
+    assert len(set(styles)) == len(styles)
+    # A kind the table does not know yet is drawn too, in the second panel.
+    (_, _), (_, second) = testbed.panels({"lmc-lsvi", "greedy", "new-agent"})
+    assert second == ("lmc-lsvi", "new-agent", "greedy")
+
+
+def test_figure_7_is_drawn_with_its_csv_from_batched_settings(tmp_path):
+    from paper_figures import testbed
+    K = 400
+    k = np.arange(1, K + 1)
+    groups = []
+    for mdp_seed, (c, g) in enumerate([(1.0, 0.2), (1.2, 0.25)]):
+        groups += [_group("T:alg3", mdp_seed, np.tile(c / np.sqrt(k), (2, 1))),
+                   _group("T:greedy", mdp_seed, np.full((2, K), g), agent="eps-greedy",
+                          epsilon=0.0),
+                   _group("T:ts", mdp_seed, np.tile(0.9 * c / np.sqrt(k), (2, 1)),
+                          agent="eps-ts")]
+    paths = testbed.testbed_regret(groups, tmp_path, tmp_path / "curves.csv")
+    assert {p.suffix for p in paths} == {".png", ".pdf"} and all(p.stat().st_size > 1000
+                                                                 for p in paths)
+    rows = (tmp_path / "curves.csv").read_text().splitlines()
+    assert {r.split(",")[1] for r in rows[1:]} == {"T:alg3", "T:greedy", "T:ts"}
