@@ -10,11 +10,10 @@ import synthetic_mdps as sm
 from synthetic_mdps import testing
 from synthetic_mdps.families.lower_bound import smallest_budget
 
-BUILTIN = ("pl-bump", "multimodal", "chain", "random", "pl-quadratic", "pl-curved", "lower-bound",
-           "pl-rotated")
-MAX_ACTION_DIM = {"pl-bump": 4, "multimodal": 3, "chain": 4, "random": 2, "pl-quadratic": 4,
-                  "pl-curved": 4, "lower-bound": 4, "pl-rotated": 4}
-PL_FAMILIES = ("pl-bump", "pl-quadratic", "pl-curved", "pl-rotated")
+# Every built-in family, from the registry: a family added there is property-tested at once,
+# at the default sizes below unless it needs others.
+BUILTIN = sm.registry.BUILTIN_NAMES
+MAX_ACTION_DIM = {"multimodal": 3, "random": 2}     # branch and bound stays quick there; 4 else
 _EVEN_DIM = st.integers(1, 6).map(lambda k: 2 * k)
 DRAWN = {
     "pl-bump": dict(feature_dim=_EVEN_DIM),
@@ -44,11 +43,17 @@ def default_params(family: str) -> dict:
     return dict(REQUIRED.get(family, {}))
 
 
+# The families whose default member claims PL (its feature map's ``claims_pl``): what the PL
+# properties are tested on.
+PL_FAMILIES = tuple(f for f in BUILTIN
+                    if sm.make(f, seed=0, **default_params(f)).feature_map.claims_pl)
+
+
 @st.composite
 def _lower_bound(draw):
     """lower-bound: S = 2, d = 2m + 1, H >= 2, K above its smallest budget (coupled sizes, so
     drawn here rather than over the independent ranges ``testing.instances`` uses)."""
-    m, H = draw(st.integers(1, MAX_ACTION_DIM["lower-bound"])), draw(st.integers(2, 5))
+    m, H = draw(st.integers(1, MAX_ACTION_DIM.get("lower-bound", 4))), draw(st.integers(2, 5))
     c, delta = draw(st.floats(0.01, 10.0)), draw(st.floats(1e-3, 0.5))
     K = smallest_budget(c, m, delta) + draw(st.integers(0, 10_000))
     return sm.make("lower-bound", seed=draw(st.integers(0, 2**31 - 1)), feature_dim=2 * m + 1,
@@ -61,7 +66,7 @@ def member(name):
     if name == "lower-bound":
         return _lower_bound()
     spec = sm.family_params(name)
-    caps = dict(n_states=8, feature_dim=12, action_dim=MAX_ACTION_DIM[name], horizon=5)
+    caps = dict(n_states=8, feature_dim=12, action_dim=MAX_ACTION_DIM.get(name, 4), horizon=5)
     fixed = {k: None for k in spec if k not in caps}
     fixed.update(DRAWN.get(name, {}))
     return testing.instances(name, caps=caps, **fixed)

@@ -128,3 +128,11 @@ def test_imports_go_one_way(package):
             elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
                 top.add(node.module.split(".")[0])
         assert not top & FORBIDDEN[package], path
+
+
+def test_the_experiment_layer_names_every_module_it_has():
+    """``lab``'s docstring is its map: each of its modules is listed there."""
+    import lab
+    modules = {p.stem for p in (ROOT / "lab").glob("*.py") if p.stem != "__init__"}
+    listed = {m for m in modules if f"``{m}``" in lab.__doc__}
+    assert listed == modules, sorted(modules - listed)

@@ -182,3 +182,12 @@ def test_pl_quadratic_fails_pl_outside_the_sign_condition():
     assert np.all(fm.kappa(w) < 0) and np.all(fm.pl_constant(w) == 0)
     check = sm.check_constants(mdp, 2, w, mu=1e-6, L=fm.lipschitz_bound(w)[2])
     assert not check.pl_holds and check.lipschitz_holds
+
+
+def test_the_property_tests_cover_every_built_in_family_and_pl_where_it_is_claimed():
+    """The lists come from the registry: every built-in family is drawn, and the PL properties
+    run on the families whose members claim PL (the multimodal one, which violates PL, not)."""
+    from mdp_strategies import BUILTIN
+    assert BUILTIN == sm.registry.BUILTIN_NAMES and len(BUILTIN) >= 8
+    assert {"pl-bump", "pl-quadratic", "pl-curved", "pl-rotated"} <= set(PL_FAMILIES)
+    assert not {"multimodal", "chain", "random", "lower-bound"} & set(PL_FAMILIES)
