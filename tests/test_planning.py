@@ -215,3 +215,21 @@ def test_policy_values_rejects_bad_actions():
 def test_make_rejects_bad_parameters_naming_them(family, params, match):
     with pytest.raises(sm.InvalidMDPError, match=match):
         sm.make(family, seed=0, **params)
+
+
+def test_every_module_of_the_families_folder_is_a_registered_family_or_a_named_helper():
+    """The folder's contract (``families/__init__``): a module is a family of ``REGISTRY``
+    (NAME, PARAMS, make) or one of ``HELPERS``, never neither."""
+    import importlib
+    from pathlib import Path
+
+    families = importlib.import_module("synthetic_mdps.families")
+    folder = Path(families.__file__).parent
+    names = {p.stem for p in folder.glob("*.py") if p.stem != "__init__"}
+    registered = {m.__name__.rsplit(".", 1)[1] for m in families.REGISTRY.values()}
+    assert names == registered | set(families.HELPERS) and not registered & set(families.HELPERS)
+    for name in families.HELPERS:
+        module = importlib.import_module(f"synthetic_mdps.families.{name}")
+        assert not hasattr(module, "NAME") and not hasattr(module, "make"), name
+    for module in families.REGISTRY.values():
+        assert callable(module.make) and isinstance(module.PARAMS, dict), module.NAME
