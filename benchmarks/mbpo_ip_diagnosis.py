@@ -17,11 +17,11 @@ apply ``a``, compare with ``s'``. Two subcommands:
     --steps 2500 --learning-starts 500`` (InvertedPendulum-v5), with the branched rollouts'
     transitions from the learned model as usual (``model``), from the elite's mean instead of
     a sample (``mean``, MBPO's ``deterministic`` switch) or from the true dynamics (``true``;
-    as a host callback inside the rollout program). A diagnostic, not an agent: the swap is the
-    ``model_step`` of ``pets.dynamics.Dynamics`` (``elite_step(..., noise=False)`` or the true
-    step), given to the ensemble MBPO builds in this process only; the model is still fitted
-    every 250 steps. Runs of ``mean`` / ``true`` share run ids with ``model``: give
-    each its own ``--store`` (checkpoints go next to it).
+    as a host callback inside the rollout program). The choice is the run's
+    ``MBPOConfig.rollout_dynamics``, so each kind has its own run id and all three can share a
+    store; ``true`` is a diagnostic, not an agent: this process adds its model step to
+    ``pets.mbpo.ROLLOUT_STEPS`` (anywhere else such a run is refused), and the model is still
+    fitted every 250 steps.
 
     .venv/bin/python benchmarks/mbpo_ip_diagnosis.py check results/checkpoints/RUN.pkl \
         --store results/lmclsvi.sqlite
@@ -30,7 +30,6 @@ apply ``a``, compare with ``s'``. Two subcommands:
 """
 from __future__ import annotations
 
-import functools
 import json
 import sqlite3
 
@@ -43,7 +42,7 @@ import harness
 from pets import checkpoint
 from pets import mbpo as mbpo_module
 from pets.config import config_from_json, make_config
-from pets.dynamics import Dynamics, elite_step
+from pets.dynamics import Dynamics
 from pets.envs import Env, env_spec
 from pets.mbpo import from_disk
 from pets.sac import SAC
@@ -136,12 +135,9 @@ def check(path: str, store: str, n: int = 2000, episodes: int = 3) -> dict:
     return out
 
 
-def _model_step(kind: str):
-    """The ``Dynamics.model_step`` of ``--rollouts kind`` (None: the model's own)."""
-    if kind == "mean":
-        return functools.partial(elite_step, noise=False)
-    if kind != "true":
-        return None
+def _true_step():
+    """The rollouts' model step from the true dynamics (``pets.mbpo.ROLLOUT_STEPS["true"]``):
+    MuJoCo set to each state, stepped, on the host."""
     true_step = TrueStep()
 
     def host(obs, action):
@@ -156,22 +152,17 @@ def _model_step(kind: str):
     return step
 
 
-def _swap_rollouts(kind: str) -> None:
-    """Give the ensembles MBPO builds in this process the model step of ``kind``."""
-    step = _model_step(kind)
-    if step is not None:
-        mbpo_module.Dynamics = functools.partial(Dynamics, model_step=step)
-
-
 def run(kind: str, seed: int, target_entropy, store: str, steps: int) -> list:
-    _swap_rollouts(kind)
+    if kind == "true":           # the one process that can step the real pendulum from any state
+        mbpo_module.ROLLOUT_STEPS["true"] = _true_step()
     from pets.train import train
 
     over = {} if target_entropy is None else {"target_entropy": target_entropy}
     cfg = make_config(agent="mbpo", preset="paper", env=ENV, rollout_batch_size=10_000,
                       steps=steps, learning_starts=500, seed=seed, eval_every=500,
                       eval_episodes=5, log_every=250, progress=False, store=store,
-                      checkpoint_dir=store + ".ck", checkpoint_every=500, **over)
+                      checkpoint_dir=store + ".ck", checkpoint_every=500,
+                      rollout_dynamics=kind, **over)
     res = train(cfg, resume=True)
     print(f"{kind} rollouts, seed {seed}: " + " / ".join(f"{m:.1f}" for _, m, _ in res.evals))
     return [{"step": step, "mean_return": m} for step, m, _ in res.evals]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import typing
 from pathlib import Path
 from typing import Optional
 
@@ -166,9 +167,39 @@ def config_from_json(d: dict) -> TrainConfig:
     return TrainConfig(**{**{k: val for k, val in d.items() if k not in subs}, **subs})
 
 
+def _declared(hint, value):
+    """``value`` in its field's declared type where two spellings are one value: an int given
+    for a float field (a TOML ``-1`` for ``-1.0``) is that float, in a tuple of floats too."""
+    args = typing.get_args(hint)
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, int) and (hint is float or float in args):
+        return float(value)
+    if isinstance(value, tuple) and typing.get_origin(hint) is tuple and args[:1] == (float,):
+        return tuple(float(x) if isinstance(x, int) and not isinstance(x, bool) else x
+                     for x in value)
+    return value
+
+
+def _canonical(config) -> dict:
+    """``jsonable(config)`` with one spelling per value (``_declared``), sub-configs too."""
+    hints = typing.get_type_hints(type(config))
+    out = {}
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        out[f.name] = (_canonical(value) if dataclasses.is_dataclass(value)
+                       else _declared(hints[f.name], value))
+    return json.loads(json.dumps(out, default=str))
+
+
 def run_id_of(config: TrainConfig) -> str:
-    """``agent-env-sSEED-HASH``: HASH covers every field that changes the run's numbers."""
-    d = {k: val for k, val in jsonable(config).items() if k not in _PLUMBING}
+    """``agent-env-sSEED-HASH``: HASH covers every field that changes the run's numbers, each
+    value in one spelling (``-1`` and ``-1.0`` are one setting). ``preset`` is not one of
+    them: the values it set are in the fields, so a paper-preset run and the same values given
+    explicitly are one run (its hash is taken as if preset were unset, which keeps every id
+    of a run without a preset as it was)."""
+    d = {k: val for k, val in _canonical(config).items() if k not in _PLUMBING}
+    d["preset"] = None
     kind = config.kind
     for name, _ in SUB_CONFIGS:  # settings the agent never reads do not change its numbers
         if name not in kind.configs:
@@ -177,6 +208,8 @@ def run_id_of(config: TrainConfig) -> str:
         d["thompson"] = {k: d["thompson"][k] for k in kind.thompson_fields}
     if config.sparse_threshold is None:  # the env's default: ids from before the field stay
         d.pop("sparse_threshold")
+    if d.get("mbpo", {}).get("rollout_dynamics") == "model":   # likewise MBPO's own rollouts
+        d["mbpo"].pop("rollout_dynamics")
     digest = hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:10]
     return f"{config.agent}-{config.env}-s{config.seed}-{digest}"
 

@@ -29,6 +29,7 @@ over the ``k`` steps (compiled once per distinct ``k``).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from typing import NamedTuple, Optional
@@ -38,7 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from lab import validation as v
-from .dynamics import Dynamics, DynamicsConfig, DynamicsState, FitInfo
+from .dynamics import Dynamics, DynamicsConfig, DynamicsState, FitInfo, elite_step
 from .networks import tanh_gaussian_sample
 from .precision import jit
 from .replay import Batch, ReplayBuffer
@@ -69,6 +70,10 @@ class MBPOConfig:
       model_retain_epochs: epochs of rollouts the model buffer keeps (integer >= 1; MBPO 1).
       rollout_chunk: start states per jitted rollout call (integer >= 1; memory, not numbers,
         except through the order of the random draws).
+      rollout_dynamics: what the branched rollouts step with (``ROLLOUT_STEPS``): "model"
+        (MBPO: a uniformly drawn elite's Gaussian sample), "mean" (that elite's mean, MBPO's
+        ``deterministic`` switch) or "true" (the environment's own dynamics: an ablation that
+        only ``benchmarks/mbpo_ip_diagnosis.py`` supplies; refused elsewhere).
     """
 
     model_train_freq: int = 250
@@ -78,9 +83,11 @@ class MBPOConfig:
     real_ratio: float = 0.05
     model_retain_epochs: int = 1
     rollout_chunk: int = 20_000
+    rollout_dynamics: str = "model"
 
     def __post_init__(self):
         c = "MBPOConfig"
+        v.choice(c, "rollout_dynamics", self.rollout_dynamics, ("model", "mean", "true"))
         v.integer(c, "model_train_freq", self.model_train_freq, 1)
         v.integer(c, "rollout_batch_size", self.rollout_batch_size, 1)
         rs = self.rollout_schedule
@@ -95,6 +102,12 @@ class MBPOConfig:
         v.in_range(c, "real_ratio", self.real_ratio, 0.0, 1.0)
         v.integer(c, "model_retain_epochs", self.model_retain_epochs, 1)
         v.integer(c, "rollout_chunk", self.rollout_chunk, 1)
+
+
+# MBPOConfig.rollout_dynamics -> the model step of the rollouts (``Dynamics(model_step=...)``;
+# None: ``elite_step``). "true" is added by the process that can step the real environment from
+# any state (benchmarks/mbpo_ip_diagnosis.py); a run that asks for it anywhere else is refused.
+ROLLOUT_STEPS: dict = {"model": None, "mean": functools.partial(elite_step, noise=False)}
 
 
 def rollout_length(config: MBPOConfig, step: int) -> int:
@@ -203,7 +216,13 @@ class MBPO:
                  capacity: int):
         self.config = config
         self.sac = sac
-        self.dynamics = Dynamics(dynamics, sac.obs_dim, sac.act_dim, capacity)
+        if config.rollout_dynamics not in ROLLOUT_STEPS:
+            raise v.ConfigError(f"MBPOConfig.rollout_dynamics {config.rollout_dynamics!r} needs "
+                                f"a model step this process does not have "
+                                f"(pets.mbpo.ROLLOUT_STEPS: {', '.join(ROLLOUT_STEPS)}); the "
+                                f"true dynamics are benchmarks/mbpo_ip_diagnosis.py's")
+        self.dynamics = Dynamics(dynamics, sac.obs_dim, sac.act_dim, capacity,
+                                 model_step=ROLLOUT_STEPS[config.rollout_dynamics])
         self.terminated = termination_fn(env)
         self._rollout = jit(self._rollout_impl, static_argnums=0)
 

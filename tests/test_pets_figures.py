@@ -204,8 +204,8 @@ def test_action_diversity_legend_names_agents_not_run_ids(tmp_path):
 
     rng = np.random.default_rng(1)
     _diversity_store(tmp_path / "d.sqlite", [
-        ("pomp-Hopper-v5-s0-c884031bea", "pomp", "adam", 0, rng.normal(size=(3, 2))),
-        ("pets-pomp-Hopper-v5-s0-b56da29d59", "pets-pomp", "adam", 0, rng.normal(size=(3, 2))),
+        ("pomp-Hopper-v5-s0-e9581b5499", "pomp", "adam", 0, rng.normal(size=(3, 2))),
+        ("pets-pomp-Hopper-v5-s0-f8c12c5a00", "pets-pomp", "adam", 0, rng.normal(size=(3, 2))),
         ("pets-pomp-Hopper-v5-s1-ef6fb7405c", "pets-pomp", "adam", 1, rng.normal(size=(3, 2)))])
     import matplotlib.pyplot as plt
     seen = []

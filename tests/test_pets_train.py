@@ -191,3 +191,30 @@ def test_a_checkpoint_whose_learner_state_is_stored_as_sac_state_resumes_exactly
     assert "learner_state" not in checkpoint.read(path)
     resumed = train(_cfg(tmp_path, "cut", agent="sac", checkpoint_every=151), resume=True)
     _same(full, resumed)
+
+
+def test_a_run_id_names_the_values_not_how_they_were_written():
+    """-1 and -1.0 are one setting; a paper-preset run is the run of the values it sets; a run
+    without either keeps the id it always had (pinned); MBPO's rollouts on the true dynamics
+    or the elite mean are runs of their own, its ordinary ones keep their ids."""
+    from pets.config import make_config, paper_preset, run_id_of
+    ip = dict(env="InvertedPendulum-v5")
+    assert (run_id_of(make_config(agent="sac", target_entropy=-1, **ip))
+            == run_id_of(make_config(agent="sac", target_entropy=-1.0, **ip))
+            != run_id_of(make_config(agent="sac", target_entropy=-1.5, **ip)))
+    values = paper_preset("pets-sac", "Hopper-v5")[0]
+    assert (run_id_of(make_config(agent="pets-sac", env="Hopper-v5", preset="paper"))
+            == run_id_of(make_config(agent="pets-sac", env="Hopper-v5", **values)))
+    assert run_id_of(make_config(agent="sac", env="Hopper-v5", target_entropy=-1.5)) \
+        == "sac-Hopper-v5-s0-03e061dffe"
+    mbpo = dict(agent="mbpo", seed=2, hidden=(32, 32), **ip)
+    assert run_id_of(make_config(**mbpo)) == "mbpo-InvertedPendulum-v5-s2-68ab4daf8c"
+    ids = {run_id_of(make_config(**mbpo, rollout_dynamics=k)) for k in ("model", "mean", "true")}
+    assert len(ids) == 3
+
+
+def test_mbpo_refuses_true_dynamics_rollouts_it_cannot_step(tmp_path):
+    from model_based_configs import tiny_config
+    cfg = tiny_config(tmp_path, "mbpo", 80, rollout_dynamics="true")
+    with pytest.raises(ConfigError, match="rollout_dynamics 'true' needs a model step"):
+        train(cfg)
