@@ -8,6 +8,8 @@ rollouts of ``horizon`` steps, each restarting from exactly that simulator state
 * PETS-SAC / PETS-MBPO — with probability ε (the run's ε at its checkpoint step) the
   Thompson-sampling action (a fresh uniformly chosen Langevin chain, Adam or DBAS), otherwise
   a policy sample;
+* ε-uniform SAC — with probability ε (as above) an action uniform on the box, from its own
+  generator, otherwise a policy sample;
 * POMP — the D3P action (training mode: a policy-sample start, Uniform{0..10} iterations)
   under the checkpoint's ensemble; PETS-POMP — with probability ε the Thompson action with
   the D3P action among its starts, otherwise POMP's (Figure 4 pairs PETS-POMP with POMP).
@@ -53,8 +55,9 @@ def rollout_heights(config, base, critics, actor, learner_state, ens_state, step
     rng = np.random.default_rng(np_seq)
     key = jax.random.PRNGKey(seed_int(jax_seq))
     kind = config.kind
-    # ε of the PETS layer only (an ε-uniform agent acts as its policy here)
-    eps = epsilon_at(config.thompson, step) if kind.chains else 0.0
+    # The run's ε at its checkpoint step, for every agent with ε actions (the PETS layer's
+    # Thompson actions, eps-sac's uniform ones); 0 for the others, which never read it.
+    eps = epsilon_at(config.thompson, step) if kind.epsilon else 0.0
     heights = np.full((n_rollouts, horizon), np.nan)
     for r in range(n_rollouts):
         env.set_state(start)

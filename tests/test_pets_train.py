@@ -218,3 +218,26 @@ def test_mbpo_refuses_true_dynamics_rollouts_it_cannot_step(tmp_path):
     cfg = tiny_config(tmp_path, "mbpo", 80, rollout_dynamics="true")
     with pytest.raises(ConfigError, match="rollout_dynamics 'true' needs a model step"):
         train(cfg)
+
+
+def test_action_diversity_acts_with_the_runs_epsilon_for_every_agent_with_epsilon_actions(
+        monkeypatch):
+    """eps-sac's rollouts take its ε as PETS-SAC's do (they used to act at ε = 0, as its
+    policy); an agent without ε actions gets 0. The acting rule is replaced by one that
+    records the ε it is given (no network is needed to see which)."""
+    from pets import agents
+    from pets.diversity import rollout_heights
+
+    seen = []
+
+    def record_eps(key, inputs):
+        seen.append(inputs.epsilon)
+        return np.zeros(inputs.act_dim, np.float32), None
+
+    for name, want in (("eps-sac", 0.3), ("pets-sac", 0.3), ("sac", 0.0)):
+        monkeypatch.setitem(agents.DEEP_AGENTS, name,
+                            agents.DEEP_AGENTS[name]._replace(act=record_eps))
+        seen.clear()
+        cfg = make_config(agent=name, env="Hopper-v5", epsilon=0.3)
+        rollout_heights(cfg, None, None, None, None, None, step=0, n_rollouts=2, horizon=3)
+        assert seen and set(seen) == {want}, name
