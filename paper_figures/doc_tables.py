@@ -9,7 +9,9 @@ A table in a Markdown file is a block between two comments; the first names its 
 
 Kinds: ``learning`` (``pets_learning_curves.summary``: final IQM with its interval, mean,
 per-seed finals, and with ``solved-at=RETURN`` the fraction of seeds that solve) of a CSV with
-one figure's evaluation rows (``env=ENV`` picks one env of a CSV with several); ``diversity``
+one figure's evaluation rows (``env=ENV`` picks one env of a CSV with several); ``solved``
+(``solved_summary``, with ``solved-at=RETURN``: the seeds that solve at the end and at any
+evaluation, and the best evaluation) of the same CSVs; ``diversity``
 (``pets_action_diversity.summary``) of an action-diversity CSV.
 
     python -m paper_figures.doc_tables README.md docs/deep-rl.md           # check: exit 1 if stale
@@ -24,7 +26,9 @@ import re
 import sys
 from pathlib import Path
 
-__all__ = ["BLOCK", "table", "render", "main"]
+import numpy as np
+
+__all__ = ["BLOCK", "table", "solved_summary", "render", "main"]
 
 BLOCK = re.compile(r"(<!-- table: (?P<spec>[^>]*?) -->\n)(?P<body>.*?)(<!-- end table -->)",
                    re.S)
@@ -50,8 +54,8 @@ def table(spec: str, root: Path) -> list[str]:
         from . import pets_action_diversity as div
 
         return div.summary(div.curves(div.load_csv(path)))
-    if kind != "learning":
-        raise ValueError(f"table kind must be learning or diversity, got {kind!r}")
+    if kind not in ("learning", "solved"):
+        raise ValueError(f"table kind must be learning, solved or diversity, got {kind!r}")
     from .pets_learning_curves import group_curves, summary
     from .train_sweep import read_csv
 
@@ -61,7 +65,26 @@ def table(spec: str, root: Path) -> list[str]:
     if len(figures) != 1:
         raise ValueError(f"{csv_path} holds {len(figures)} figures; pick one with env=ENV")
     solved = float(opts["solved-at"]) if "solved-at" in opts else None
+    if kind == "solved":
+        if solved is None:
+            raise ValueError("a solved table needs solved-at=RETURN")
+        return solved_summary(next(iter(figures.values())), solved)
     return summary(next(iter(figures.values())), solved)
+
+
+def solved_summary(curves: dict, solved_at: float) -> list[str]:
+    """Markdown rows: per curve, how many seeds end at or above ``solved_at``, how many reach
+    it at any evaluation, and the best evaluation of any seed: what a task that no agent
+    solves says at a glance (a table of its near-zero returns does not)."""
+    rows = [f"| curve | seeds | solved at the end (>= {solved_at:g}) | solved at any evaluation "
+            f"| best evaluation of any seed |", "|---|---|---|---|---|"]
+    for label, (steps, returns) in sorted(curves.items()):
+        returns = np.asarray(returns, dtype=np.float64)
+        end = int(np.sum(returns[:, -1] >= solved_at))
+        ever = int(np.sum(np.any(returns >= solved_at, axis=1)))
+        rows.append(f"| {label} | {len(returns)} | {end} of {len(returns)} | {ever} of "
+                    f"{len(returns)} | {returns.max():.1f} |")
+    return rows
 
 
 def render(text: str, root: Path) -> str:

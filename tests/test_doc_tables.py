@@ -46,3 +46,14 @@ def test_every_deep_figure_has_its_csv_and_sweep_file():
     figures = {p.stem for p in (ROOT / "docs/figures").glob("*.png")} - theory
     assert figures == set(stems()), sorted(figures ^ set(stems()))
 
+
+
+def test_a_solved_table_counts_the_seeds_at_the_end_and_at_any_evaluation():
+    import numpy as np
+
+    from paper_figures.doc_tables import solved_summary
+    returns = np.array([[10.0, 95.0, 20.0],      # solves once, then forgets
+                        [0.0, 50.0, 91.0],       # solves at the end
+                        [-1.0, -0.5, -0.2]])     # never
+    rows = solved_summary({"A": (np.array([1, 2, 3]), returns)}, 90)
+    assert rows[2] == "| A | 3 | 1 of 3 | 2 of 3 | 95.0 |"
