@@ -174,7 +174,7 @@ def main(argv=None) -> int:
     parser.add_argument("--csv", metavar="PATH", help="write the curves as CSV here")
     args = parser.parse_args(argv)
     curves: list = []
-    with Store(args.store, create=False) as store:
+    with Store(args.store, readonly=True) as store:
         rep = report(store, args.sweep, curves)
     if args.csv:
         with open(args.csv, "w", newline="") as f:
