@@ -90,13 +90,7 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return sorted(found)
 
 
-# The one circle left: lmclsvi.config <-> agents <-> backward_pass (Constants, AgentConfig).
-# strict: the day it is gone this mark fails, and is to be removed with it.
-_KNOWN_CIRCLE = pytest.mark.xfail(strict=True, reason="lmclsvi config/agents/backward_pass")
-
-
-@pytest.mark.parametrize("package", [pytest.param(p, marks=_KNOWN_CIRCLE) if p == "lmclsvi"
-                                     else p for p in PACKAGES])
+@pytest.mark.parametrize("package", PACKAGES)
 def test_imports_within_a_package_form_a_dag(package):
     assert _cycles(_graph(package)) == [], f"import circles in {package}"
 
