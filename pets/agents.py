@@ -20,7 +20,7 @@ import jax
 import numpy as np
 
 from lab.validation import ConfigError
-from . import pomp, presets, sac
+from . import explore, pomp, presets, sac
 from .learner import LearnerFactory
 
 __all__ = ["ActInputs", "DeepAgent", "DEEP_AGENTS", "AGENTS", "agent_row", "policy_sample",
@@ -41,6 +41,8 @@ class ActInputs(NamedTuple):
       coin: the generator of the ε coin (and of the ε-uniform action).
       epsilon: ε at this step (``pets.thompson.epsilon_at``).
       act_dim: the action box's dimension m.
+      config: the run's ``TrainConfig`` (the rules of ``pets.explore`` read theirs).
+      explore: the run's ``pets.explore.ExploreState`` (rows with ``episodic``), or None.
     """
 
     base: object
@@ -52,6 +54,8 @@ class ActInputs(NamedTuple):
     coin: np.random.Generator
     epsilon: float
     act_dim: int
+    config: object = None
+    explore: object = None
 
 
 def policy_sample(key, s: ActInputs):
@@ -123,6 +127,10 @@ class DeepAgent(NamedTuple):
       thompson_fields: the ``thompson`` fields that enter its run id (None: all of them).
       search_labels: the paper's names of the agent by action search, where they differ
         from ``label`` (PETS-POMP: GB- with Adam, GF- with DBAS).
+      explore_fields: the ``explore`` fields (``pets.explore.ExploreConfig``) that enter its
+        run id and that it reads (None: all of them).
+      episodic: its rule keeps a per-episode ``pets.explore.ExploreState`` (reset at every
+        episode start, checkpointed with the loop).
     """
 
     act: Callable
@@ -136,6 +144,8 @@ class DeepAgent(NamedTuple):
     paper: Optional[Callable[[str], tuple[dict, dict]]] = None
     thompson_fields: Optional[tuple[str, ...]] = None
     search_labels: Optional[dict[str, str]] = None
+    explore_fields: Optional[tuple[str, ...]] = None
+    episodic: bool = False
 
 
 _PETS = ("langevin", "thompson")
@@ -167,6 +177,23 @@ DEEP_AGENTS: dict[str, DeepAgent] = {
                          model_round=False, epsilon=True, own_rng=True,
                          configs=("sac", "thompson"), label="eps-uniform SAC",
                          paper=presets.epsilon_only, thompson_fields=EPSILON_FIELDS),
+    # Temporally correlated exploration (pets.explore): the positive control, the held-action
+    # control and the one-chain-per-episode ablation (not the paper's PETS-SAC).
+    "sac-ou": DeepAgent(act=explore.ou_policy, learner=sac.make, chains=False,
+                        model_round=False, epsilon=False, own_rng=True,
+                        configs=("sac", "explore"), label="SAC + OU noise",
+                        paper=presets.none, explore_fields=explore.OU_FIELDS, episodic=True),
+    "eps-sac-hold": DeepAgent(act=explore.held_uniform_or_policy, learner=sac.make,
+                              chains=False, model_round=False, epsilon=True, own_rng=True,
+                              configs=("sac", "thompson", "explore"),
+                              label="held eps-uniform SAC", paper=presets.epsilon_only,
+                              thompson_fields=EPSILON_FIELDS,
+                              explore_fields=explore.HOLD_FIELDS, episodic=True),
+    "pets-sac-episode": DeepAgent(act=explore.committed_thompson_or_policy, learner=sac.make,
+                                  chains=True, model_round=False, epsilon=True, own_rng=True,
+                                  configs=("sac",) + _PETS,
+                                  label="PETS-SAC, one chain per episode (not the paper's)",
+                                  paper=presets.pets_sac, episodic=True),
 }
 AGENTS = tuple(DEEP_AGENTS)
 """The agents at import (``DEEP_AGENTS`` itself is what validation reads)."""

@@ -16,7 +16,8 @@ from typing import Optional
 from lab import validation as v
 from .agents import AGENTS, DEEP_AGENTS, DeepAgent, agent_row
 from .dynamics import DynamicsConfig
-from .envs import ENVS, sparse_threshold
+from .envs import ENVS, engine_power, sparse_threshold
+from .explore import ExploreConfig
 from .langevin import LangevinConfig
 from .mbpo import MBPOConfig
 from .pomp import POMPConfig
@@ -26,10 +27,11 @@ from .termination import termination_fn
 from .thompson import ThompsonConfig
 
 __all__ = ["AGENTS", "SUB_CONFIGS", "TrainConfig", "make_config", "config_from_json", "run_id_of",
-           "checkpoint_path", "jsonable", "paper_preset"]
+           "checkpoint_path", "jsonable", "paper_preset", "fields_read"]
 
 SUB_CONFIGS = (("sac", SACConfig), ("langevin", LangevinConfig), ("thompson", ThompsonConfig),
-               ("mbpo", MBPOConfig), ("dynamics", DynamicsConfig), ("pomp", POMPConfig))
+               ("mbpo", MBPOConfig), ("dynamics", DynamicsConfig), ("pomp", POMPConfig),
+               ("explore", ExploreConfig))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,6 +64,9 @@ class TrainConfig:
       mbpo: MBPOConfig (mbpo, pets-mbpo, pomp and pets-pomp only).
       dynamics: DynamicsConfig (mbpo, pets-mbpo, pomp and pets-pomp only).
       pomp: POMPConfig (pomp and pets-pomp only).
+      explore: ExploreConfig (sac-ou's OU noise, eps-sac-hold's hold; ``pets.explore``).
+      power: MountainCarContinuous-v0's engine power in (0, 0.003] (``pets.envs``; None:
+        the standard 0.0015; lower is harder).
     """
 
     agent: str = "sac"
@@ -86,6 +91,8 @@ class TrainConfig:
     dynamics: DynamicsConfig = DynamicsConfig()
     pomp: POMPConfig = POMPConfig()
     sparse_threshold: Optional[float] = None
+    explore: ExploreConfig = ExploreConfig()
+    power: Optional[float] = None
 
     @property
     def kind(self) -> DeepAgent:
@@ -97,6 +104,7 @@ class TrainConfig:
         v.choice(c, "agent", self.agent, tuple(DEEP_AGENTS))
         v.choice(c, "env", self.env, tuple(ENVS))
         sparse_threshold(self.env, self.sparse_threshold)
+        engine_power(self.env, self.power)
         if self.kind.model_round:  # model rollouts must stop where the env would
             try:
                 termination_fn(self.env)
@@ -175,8 +183,11 @@ def run_id_of(config: TrainConfig) -> str:
             d.pop(name)
     if kind.thompson_fields is not None:  # e.g. ε-uniform reads ε alone
         d["thompson"] = {k: d["thompson"][k] for k in kind.thompson_fields}
-    if config.sparse_threshold is None:  # the env's default: ids from before the field stay
-        d.pop("sparse_threshold")
+    if kind.explore_fields is not None and "explore" in d:
+        d["explore"] = {k: d["explore"][k] for k in kind.explore_fields}
+    for name in ("sparse_threshold", "power"):  # the env's default: ids from before stay
+        if d[name] is None:
+            d.pop(name)
     digest = hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:10]
     return f"{config.agent}-{config.env}-s{config.seed}-{digest}"
 
@@ -201,6 +212,7 @@ def make_config(**fields) -> TrainConfig:
     unknown = sorted(set(fields) - known)
     if unknown:
         raise v.ConfigError(f"unknown hyperparameter {unknown[0]!r}")
+    _refuse_unread(agent, fields)
     merged = {}
     if fields.get("preset") == "paper":
         if env not in ENVS:
@@ -218,3 +230,32 @@ def make_config(**fields) -> TrainConfig:
     for name, cls in SUB_CONFIGS:
         top[name] = cls(**{k: val for k, val in merged.items() if k in sub_fields[name]})
     return TrainConfig(**top)
+
+
+def fields_read(agent: str) -> dict[str, tuple[str, ...]]:
+    """The sub-config fields ``agent`` reads, by sub-config (its row's ``configs``, cut to
+    ``thompson_fields`` / ``explore_fields``); every ``TrainConfig`` field is read by all."""
+    kind = agent_row(agent)
+    out = {}
+    for name, cls in SUB_CONFIGS:
+        if name not in kind.configs:
+            continue
+        names = tuple(f.name for f in dataclasses.fields(cls))
+        only = {"thompson": kind.thompson_fields, "explore": kind.explore_fields}.get(name)
+        out[name] = names if only is None else tuple(only)
+    return out
+
+
+def _refuse_unread(agent: str, fields: dict) -> None:
+    """A setting the agent does not read: one line naming it and what the agent reads."""
+    if agent not in DEEP_AGENTS:
+        return                      # TrainConfig names the agents
+    read = {f for names in fields_read(agent).values() for f in names}
+    owner = {f.name: name for name, cls in SUB_CONFIGS for f in dataclasses.fields(cls)}
+    unread = sorted(f for f in fields if f in owner and f not in read)
+    if unread:
+        mine = fields_read(agent)
+        extra = "; ".join(f"{n}: {', '.join(fs)}" for n, fs in mine.items() if n != "sac")
+        raise v.ConfigError(
+            f"TrainConfig.agent {agent} does not read {unread[0]} ({owner[unread[0]]}); "
+            f"it reads every sac field" + (f" and {extra}" if extra else ""))

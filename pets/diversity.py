@@ -47,7 +47,7 @@ def rollout_heights(config, base, critics, actor, learner_state, ens_state, step
     (``dynamics``: the ensemble's DynamicsState, for a learner that ``uses_model``)."""
     seq = np.random.SeedSequence(seed)
     env_seq, np_seq, jax_seq = seq.spawn(3)
-    env = Env(config.env, env_seq, config.sparse_threshold)
+    env = Env(config.env, env_seq, config.sparse_threshold, config.power)
     obs0 = env.reset()
     start = env.get_state()
     rng = np.random.default_rng(np_seq)

@@ -36,7 +36,10 @@ from typing import Any, Callable, NamedTuple, Optional
 import numpy as np
 
 __all__ = ["ENVS", "EnvSpec", "Sparse", "Env", "make_env", "env_spec", "seed_int",
-           "sparse_threshold"]
+           "sparse_threshold", "engine_power", "POWER_STANDARD", "POWER_HIGH"]
+
+POWER_STANDARD = 0.0015   # Gymnasium's MountainCarContinuous engine power
+POWER_HIGH = 0.003        # the largest allowed: twice the standard (easier than it)
 
 
 class Sparse(NamedTuple):
@@ -122,6 +125,24 @@ def sparse_threshold(name: str, threshold: Optional[float]) -> Optional[float]:
     return float(threshold)
 
 
+def engine_power(name: str, power: Optional[float]) -> Optional[float]:
+    """The engine power a run of env ``name`` uses: None for an env without the knob or for
+    ``power=None`` (the env's own); ConfigError (one line) for a power out of (0, 0.003] or
+    given to an env that has no engine power."""
+    from lab import validation as v
+
+    if env_spec(name).gym_id != "MountainCarContinuous-v0":
+        if power is not None:
+            raise v.ConfigError(f"TrainConfig.power applies only to MountainCarContinuous-v0 "
+                                f"(its engine power); {name} has none, got {power!r}")
+        return None
+    if power is None:
+        return None
+    v.in_range("TrainConfig", "power", power, 0.0, POWER_HIGH, lo_open=True,
+               why=f"(the engine power; {POWER_STANDARD} is the standard, lower is harder)")
+    return float(power)
+
+
 def seed_int(seq: np.random.SeedSequence) -> int:
     """A 32-bit integer seed drawn from a SeedSequence (Gymnasium takes ints)."""
     return int(seq.generate_state(1, dtype=np.uint32)[0])
@@ -135,10 +156,11 @@ class Env:
       seed: a SeedSequence (or int, wrapped in one); its children seed resets and nothing
         else: the agent draws its own actions.
       threshold: the sparse reward's threshold (``sparse_threshold``; None: the default).
+      power: MountainCarContinuous's engine power (``engine_power``; None: the standard).
     """
 
     def __init__(self, name: str, seed: np.random.SeedSequence | int,
-                 threshold: Optional[float] = None):
+                 threshold: Optional[float] = None, power: Optional[float] = None):
         import gymnasium as gym  # deferred: the theory side never needs MuJoCo
 
         spec = env_spec(name)
@@ -146,6 +168,9 @@ class Env:
         self._spec = spec
         self.threshold = sparse_threshold(name, threshold)
         self._env = gym.make(spec.gym_id, **spec.kwargs)
+        self.power = engine_power(name, power)
+        if self.power is not None:
+            self._env.unwrapped.power = self.power
         space = self._env.action_space
         self._low = np.asarray(space.low, dtype=np.float64)
         self._high = np.asarray(space.high, dtype=np.float64)
@@ -205,6 +230,7 @@ class Env:
             "elapsed_steps": self._time_limit()._elapsed_steps,
             "np_random": copy.deepcopy(self._env.unwrapped.np_random.bit_generator.state),
             "first_reset": self._first_reset,
+            "power": self.power,
         }
 
     def set_state(self, state: dict[str, Any]) -> None:
@@ -227,6 +253,9 @@ class Env:
         self._time_limit()._elapsed_steps = state["elapsed_steps"]
         self._env.unwrapped.np_random.bit_generator.state = copy.deepcopy(state["np_random"])
         self._first_reset = state["first_reset"]
+        if self._spec.gym_id == "MountainCarContinuous-v0":  # the engine power is state too
+            self.power = state.get("power")       # snapshots before the knob: the standard
+            self._env.unwrapped.power = POWER_STANDARD if self.power is None else self.power
 
     def _time_limit(self):
         import gymnasium as gym

@@ -200,6 +200,7 @@ class _DeepKind:
         study_grid = sorted(k for k, v in fields.items() if isinstance(v, list))
         labels: dict[str, str] = {}
         runs: list[RunSpec] = []
+        _refuse_shared_unread(fields, tables, top.fields, plan.here)
         for j, (entry, table) in enumerate(zip(agents, tables)):
             at = f"{plan.here}.agents[{j}]"
             base = name(entry["label"], f"{at}.label") if "label" in entry else None
@@ -228,7 +229,10 @@ KIND = _DeepKind()
 def _merged(top: dict, outer: dict, inner: dict, at: str) -> dict:
     """One grid point's fields (innermost wins), its agent and ``checkpoint_every`` checked."""
     from .config import DEEP_AGENTS
-    merged = {**top, **outer, **inner}
+    agent = {**top, **outer, **inner}.get("agent", "sac")
+    # Shared defaults (top level, study) go to the agents that read them; an agent entry's
+    # own settings must be read by its agent (make_config refuses the others).
+    merged = {**_read_by(agent, top), **_read_by(agent, outer), **inner}
     merged.setdefault("checkpoint_every", DEFAULT_CHECKPOINT_EVERY)
     agent = merged.get("agent", "sac")
     if agent not in DEEP_AGENTS:
@@ -239,6 +243,29 @@ def _merged(top: dict, outer: dict, inner: dict, at: str) -> dict:
         raise SweepFileError(f"{at}: checkpoint_every must be an integer >= 1 "
                              f"in a sweep (every run is checkpointed), got {every!r}")
     return merged
+
+
+def _read_by(agent: str, table: dict) -> dict:
+    """The fields of ``table`` that ``agent`` reads (every field for an unknown agent: the
+    caller refuses it)."""
+    from .config import DEEP_AGENTS, SUB_CONFIGS, fields_read
+    if agent not in DEEP_AGENTS:
+        return dict(table)
+    read = {f for names in fields_read(agent).values() for f in names}
+    sub = {f.name for _, cls in SUB_CONFIGS for f in dataclasses.fields(cls)}
+    return {k: v for k, v in table.items() if k not in sub or k in read}
+
+
+def _refuse_shared_unread(fields: dict, tables: list, top: dict, here: str) -> None:
+    """A study-level setting that no agent of the study reads: one line naming it."""
+    agents: set[str] = set()
+    for t in tables:                # an "agent" value may itself be a grid (a list)
+        a = t.get("agent", fields.get("agent", top.get("agent", "sac")))
+        agents.update(map(str, a if isinstance(a, list) else [a]))
+    for k in sorted(fields):
+        if all(k not in _read_by(a, {k: None}) for a in agents):
+            raise SweepFileError(f"{here}.{k}: no agent of this study reads it "
+                                 f"(agents: {', '.join(sorted(map(str, agents)))})")
 
 
 def _specs(sweep: str, study: str, label: str, study_seeds, merged: dict, at: str) -> list:

@@ -316,7 +316,8 @@ class ThompsonActor:
 
     ``extra`` (m,), if given, is one more candidate action in (-1, 1) added to the policy
     samples: an Adam start, or a member of DBAS's initial set (PETS-POMP passes the D3P
-    planner's action there, ``pets.pomp``).
+    planner's action there, ``pets.pomp``). ``chain``, if given, is the chain to maximise
+    instead of a uniformly drawn one (the key is split the same way either way).
     """
 
     def __init__(self, config: ThompsonConfig, sac, critics):
@@ -325,11 +326,14 @@ class ThompsonActor:
         self.critics = critics
         self.act = jit(self._act)
 
-    def _act(self, key, sac_state, ens_state, obs, extra=None):
+    def _act(self, key, sac_state, ens_state, obs, extra=None, chain=None):
         cfg = self.config
         obs = jnp.asarray(obs, F32)
         k_chain, k_policy, k_search = jax.random.split(key, 3)
-        i = jax.random.randint(k_chain, (), 0, self.critics.config.n_chains, jnp.int32)
+        if chain is None:  # §3.2: a chain per action decision
+            i = jax.random.randint(k_chain, (), 0, self.critics.config.n_chains, jnp.int32)
+        else:              # a chain the caller committed to (pets.explore)
+            i = jnp.asarray(chain, jnp.int32)
         params_i = self.critics.chain(ens_state, i)
 
         def q_chain(a):  # (N, m) -> (N,): mean of chain i's twin heads

@@ -276,7 +276,7 @@ def _train(cfg: TrainConfig, resume: bool, store, stop_at: Optional[int],
     """``train``'s body (in float32 mode): the loop over the steps, then the hooks."""
     root = np.random.SeedSequence(cfg.seed)
     env_seq, *seqs = root.spawn(4)
-    env = Env(cfg.env, env_seq, cfg.sparse_threshold)
+    env = Env(cfg.env, env_seq, cfg.sparse_threshold, cfg.power)
     try:
         check_memory(f"run {run_id_of(cfg)}", cfg.env, min(cfg.buffer_size, cfg.steps),
                      env.obs_dim, env.act_dim)

@@ -1,6 +1,7 @@
 """eps-sac, the ε-uniform control of PETS-SAC: SAC whose action is, with probability ε_t, drawn
 uniformly from the box instead of from the policy. With ε = 0 it is SAC bit for bit; it resumes
-exactly on the classic-control MountainCar; its run id holds ε and nothing else of PETS."""
+exactly on the classic-control MountainCar; its run id holds ε, and it refuses the other PETS
+settings."""
 import jax
 import numpy as np
 import pytest
@@ -51,10 +52,11 @@ def test_resume_mid_episode_equals_the_uninterrupted_run(tmp_path):
         np.testing.assert_array_equal(x, y)
 
 
-def test_run_id_holds_epsilon_and_no_other_pets_setting():
+def test_run_id_holds_epsilon_and_other_pets_settings_are_refused():
     base = make_config(agent="eps-sac", env="MountainCarContinuous-v0")
-    assert run_id_of(make_config(agent="eps-sac", env="MountainCarContinuous-v0", n_init=3,
-                                 n_chains=2, action_search="dbas")) == run_id_of(base)
+    for unread in (dict(n_init=3), dict(n_chains=2), dict(action_search="dbas")):
+        with pytest.raises(ConfigError, match=f"eps-sac does not read {next(iter(unread))}"):
+            make_config(agent="eps-sac", env="MountainCarContinuous-v0", **unread)
     assert run_id_of(make_config(agent="eps-sac", env="MountainCarContinuous-v0",
                                  epsilon=0.1)) != run_id_of(base)
     # A sparse threshold at its default keeps the id; another one changes it.

@@ -15,6 +15,7 @@ import jax
 import numpy as np
 
 from ..agents import ActInputs, DeepAgent
+from ..explore import ExploreState
 from ..mbpo import mix
 from ..thompson import epsilon_at
 from .state import LoopState
@@ -74,9 +75,14 @@ def act(p: Parts, s: LoopState, t: int) -> tuple[LoopState, np.ndarray]:
         return s, s.rng.uniform(-1.0, 1.0, p.env.act_dim).astype(np.float32)
     key, k_act = jax.random.split(s.key)
     dynamics = None if s.model is None else s.model.dynamics
+    if p.kind.episodic:  # pets.explore's per-episode state: fresh at every episode start
+        if s.explore is None:
+            s = s._replace(explore=ExploreState.fresh(p.env.act_dim))
+        elif s.ep_len == 0:
+            s.explore.reset()
     action, explored = p.kind.act(k_act, ActInputs(
         p.base, p.actor, s.learner_state, s.ens_state, dynamics, s.obs, coin(s),
-        epsilon_at(p.cfg.thompson, t), p.env.act_dim))
+        epsilon_at(p.cfg.thompson, t), p.env.act_dim, p.cfg, s.explore))
     action = np.asarray(action)
     if not np.all(np.isfinite(action)):
         raise NonFinite(t, "action (the policy's or a chain's parameters)")

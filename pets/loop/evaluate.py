@@ -33,20 +33,21 @@ def eval_seed(eval_seq: np.random.SeedSequence, step: int) -> np.random.SeedSequ
 def evaluate(learner, actor_params, env_name: str, seq: np.random.SeedSequence,
              episodes: int, act: Optional[Callable] = None,
              lengths: Optional[list] = None,
-             threshold: Optional[float] = None) -> list[float]:
+             threshold: Optional[float] = None,
+             power: Optional[float] = None) -> list[float]:
     """Returns of ``episodes`` episodes with the learner's deterministic action
     ``mean_action`` (SAC's tanh(μ(x))), or with ``act(obs) -> action`` if given (POMP's
     planner from the policy mean); in float32 mode, like training. ``lengths``: a list that
     gets each episode's (number of steps, wall seconds) (``pets.cost.calibrate``).
-    ``threshold``: a sparse-reward env's threshold."""
+    ``threshold``: a sparse-reward env's threshold; ``power``: MountainCar's engine power."""
     with float32_mode():
         return _evaluate(learner, actor_params, env_name, seq, episodes, act, lengths,
-                         threshold)
+                         threshold, power)
 
 
 def _evaluate(learner, actor_params, env_name, seq, episodes: int, act=None,
-              lengths=None, threshold=None) -> list[float]:
-    env = Env(env_name, seq, threshold)
+              lengths=None, threshold=None, power=None) -> list[float]:
+    env = Env(env_name, seq, threshold, power)
     returns = []
     for _ in range(episodes):
         start = time.perf_counter()
@@ -95,7 +96,7 @@ class Evaluator:
         t0, lengths = time.perf_counter(), None if self.timings is None else []
         rets = evaluate(self.base, s.learner_state.actor_params, cfg.env,
                         eval_seed(self.eval_seq, step), cfg.eval_episodes, act, lengths,
-                        cfg.sparse_threshold)
+                        cfg.sparse_threshold, cfg.power)
         if self.timings is not None:
             self.timings.append(EvalTiming(step, time.perf_counter() - t0, lengths))
         if not np.all(np.isfinite(rets)):

@@ -38,6 +38,8 @@ class LoopState(NamedTuple):
       pets_rng: PETS-POMP's and eps-sac's own numpy Generator (the ε coin; the chains'
         minibatches, the uniform actions), kept apart so that the base agent's streams are
         untouched, or None.
+      explore: the per-episode ``pets.explore.ExploreState`` of a row with ``episodic``
+        (OU noise, held action, committed chain), or None.
     """
 
     step: int
@@ -55,3 +57,4 @@ class LoopState(NamedTuple):
     ep_returns: list
     model: object = None
     pets_rng: object = None
+    explore: object = None
