@@ -105,6 +105,12 @@ def _sac_speed(results: dict) -> list[dict]:
              "updates / s": _f(".1f")(r["updates_per_s"])} for r in results["updates"]]
 
 
+def _search_speed(results: dict) -> list[dict]:
+    return [{"Thompson action search": r["setting"], "current, ms": _f(".2f")(r["current_ms"]),
+             "new, ms": _f(".2f")(r["new_ms"]), "speed-up": _f(".2f")(r["speedup"]) + "x",
+             "bit-identical": "yes" if r["identical"] else "NO"} for r in results["search"]]
+
+
 def _grid_vmap(results: dict) -> list[dict]:
     return [{"grid": r["grid"], "settings": str(r["settings"]),
              "per setting, CPU s": _f(".2f")(r["per_setting_cpu_s"]),
@@ -135,6 +141,8 @@ TABLES: dict[str, Table] = {
                                           "largest certified error"), _user_family_maximiser),
     "pets_action_latency": Table(("action search", "median ms", "p90 ms"), _action_latency),
     "pets_sac_speed": Table(("gradient steps per call (G)", "updates / s"), _sac_speed),
+    "pets_search_speed": Table(("Thompson action search", "current, ms", "new, ms", "speed-up",
+                                "bit-identical"), _search_speed),
     "grid_vmap": Table(("grid", "settings", "per setting, CPU s", "vmapped, CPU s", "speedup",
                         "largest regret difference"), _grid_vmap),
     "algorithm3_parts": Table(("part", "1 seed, CPU us", "16 seeds, CPU us", "ratio"),

@@ -27,7 +27,7 @@ from .termination import termination_fn
 from .thompson import ThompsonConfig
 
 __all__ = ["AGENTS", "SUB_CONFIGS", "TrainConfig", "make_config", "config_from_json", "run_id_of",
-           "checkpoint_path", "jsonable", "paper_preset", "fields_read"]
+           "checkpoint_path", "jsonable", "paper_preset", "fields_read", "read_by"]
 
 SUB_CONFIGS = (("sac", SACConfig), ("langevin", LangevinConfig), ("thompson", ThompsonConfig),
                ("mbpo", MBPOConfig), ("dynamics", DynamicsConfig), ("pomp", POMPConfig),
@@ -244,6 +244,17 @@ def fields_read(agent: str) -> dict[str, tuple[str, ...]]:
         only = {"thompson": kind.thompson_fields, "explore": kind.explore_fields}.get(name)
         out[name] = names if only is None else tuple(only)
     return out
+
+
+def read_by(agent: str, fields: dict) -> dict:
+    """The flat ``fields`` that ``agent`` reads: shared defaults (a sweep's top level and
+    studies, a test's sizes) cut to one agent; top-level and unknown names are kept (for
+    ``make_config`` to judge), as is everything for an unknown agent."""
+    if agent not in DEEP_AGENTS:
+        return dict(fields)
+    read = {f for names in fields_read(agent).values() for f in names}
+    sub = {f.name for _, cls in SUB_CONFIGS for f in dataclasses.fields(cls)}
+    return {k: val for k, val in fields.items() if k not in sub or k in read}
 
 
 def _refuse_unread(agent: str, fields: dict) -> None:

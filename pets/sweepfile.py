@@ -246,14 +246,8 @@ def _merged(top: dict, outer: dict, inner: dict, at: str) -> dict:
 
 
 def _read_by(agent: str, table: dict) -> dict:
-    """The fields of ``table`` that ``agent`` reads (every field for an unknown agent: the
-    caller refuses it)."""
-    from .config import DEEP_AGENTS, SUB_CONFIGS, fields_read
-    if agent not in DEEP_AGENTS:
-        return dict(table)
-    read = {f for names in fields_read(agent).values() for f in names}
-    sub = {f.name for _, cls in SUB_CONFIGS for f in dataclasses.fields(cls)}
-    return {k: v for k, v in table.items() if k not in sub or k in read}
+    from .config import read_by
+    return read_by(agent, table)
 
 
 def _refuse_shared_unread(fields: dict, tables: list, top: dict, here: str) -> None:

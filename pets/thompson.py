@@ -310,8 +310,20 @@ class ThompsonInfo(NamedTuple):
     q_found: jax.Array
 
 
+class _Policy(NamedTuple):
+    """The part of the learner's state the search reads."""
+    actor_params: object
+    critic_params: object
+
+
+class _Chains(NamedTuple):
+    """The part of the ensemble's state the search reads (``LangevinCritics.chain``)."""
+    params: object
+
+
 class ThompsonActor:
-    """``act(key, sac_state, ens_state, obs (d,), extra=None) -> (action (m,), ThompsonInfo)``,
+    """``act(key, sac_state, ens_state, obs (d,), extra=None, chain=None) -> (action (m,),
+    ThompsonInfo)``,
     jitted.
 
     ``extra`` (m,), if given, is one more candidate action in (-1, 1) added to the policy
@@ -324,7 +336,16 @@ class ThompsonActor:
         self.config = config
         self.sac = sac
         self.critics = critics
-        self.act = jit(self._act)
+        self._program = jit(self._act)
+
+    def act(self, key, sac_state, ens_state, obs, extra=None, chain=None):
+        """The jitted search, given only the parameters it reads: the policy's (and the main
+        critic's for ``select="critic"``) and the chains'. The same program on the same
+        numbers as passing the whole states, bit for bit, without flattening and checking
+        their optimiser states at every call (``benchmarks/pets_search_speed.py``)."""
+        critic = sac_state.critic_params if self.config.select == "critic" else None
+        return self._program(key, _Policy(sac_state.actor_params, critic),
+                             _Chains(ens_state.params), obs, extra, chain)
 
     def _act(self, key, sac_state, ens_state, obs, extra=None, chain=None):
         cfg = self.config

@@ -11,11 +11,10 @@ path (model rounds, Thompson actions, chains, checkpoints) in a few seconds per 
 """
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 from pets.agents import DEEP_AGENTS
-from pets.config import SUB_CONFIGS, TrainConfig, fields_read, make_config
+from pets.config import TrainConfig, make_config, read_by
 
 __all__ = ["TINY_MODEL_BASED", "TINY_POMP", "tiny_config"]
 
@@ -37,9 +36,7 @@ def tiny_config(tmp_path: Path | None, agent: str, steps: int, **over) -> TrainC
     root = tmp_path or Path(".")
     shared = {**TINY_MODEL_BASED, **(TINY_POMP if "pomp" in DEEP_AGENTS[agent].configs else {})}
     # The shared sizes go to the agents that read them (make_config refuses the others).
-    read = {f for names in fields_read(agent).values() for f in names}
-    sub = {f.name for _, cls in SUB_CONFIGS for f in dataclasses.fields(cls)}
-    fields = {**{k: v for k, v in shared.items() if k not in sub or k in read},
+    fields = {**read_by(agent, shared),
               "agent": agent, "steps": steps, "store": str(root / "r.sqlite"),
               "checkpoint_dir": str(root / "ck"), **over}
     return make_config(**fields)

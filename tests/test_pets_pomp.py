@@ -331,10 +331,9 @@ def test_pomp_paper_presets():
     w = make_config(agent="pets-pomp", env="Hopper-v5", preset="paper", action_search="dbas")
     assert (w.thompson.epsilon, w.thompson.n_grad_steps, w.thompson.dbas_samples) == \
         (0.8, 50, 1000)  # Table 1 (not the PETS-SAC table's 0.4 / 40)
-    # the planner's settings are in a POMP run's identity only
-    sac_a = make_config(agent="sac", steps=10_000)
-    sac_b = make_config(agent="sac", steps=10_000, plan_horizon=2)
-    assert run_id_of(sac_a) == run_id_of(sac_b)
+    # the planner's settings are in a POMP run's identity only, and SAC refuses them
+    with pytest.raises(v.ConfigError, match="agent sac does not read plan_horizon"):
+        make_config(agent="sac", steps=10_000, plan_horizon=2)
     assert run_id_of(make_config(agent="pomp", steps=10_000)) != \
         run_id_of(make_config(agent="pomp", steps=10_000, plan_horizon=2))
 

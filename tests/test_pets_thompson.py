@@ -152,3 +152,39 @@ def test_the_chain_is_uniform_over_the_chains_and_its_parameters_are_searched():
         other, _ = actor.act(keys[j], sac_state, only((i + 1) % n), obs)
         np.testing.assert_allclose(np.asarray(same), np.asarray(actions[j]), rtol=0, atol=1e-5)
         assert np.abs(np.asarray(other) - np.asarray(actions[j])).max() > 1e-3
+
+
+@pytest.mark.parametrize("kw", [dict(action_search="adam", n_grad_steps=6),
+                                dict(action_search="adam", n_grad_steps=6, select="critic"),
+                                pytest.param(dict(action_search="dbas", dbas_samples=40,
+                                                  dbas_iterations=2, dbas_components=2,
+                                                  select="log-prob"), marks=pytest.mark.slow)])
+def test_the_lean_search_gives_the_actions_of_the_search_on_the_whole_states_bit_for_bit(kw):
+    """``ThompsonActor.act`` passes its program only the parameters it reads; the program
+    called on the whole learner and ensemble states (as it was) gives the same action, the
+    same chain and the same values, bit for bit, with and without an extra start. Negative
+    control: another key gives another action."""
+    import jax
+
+    from pets.langevin import LangevinConfig, LangevinCritics
+    from pets.precision import jit
+    from pets.sac import SAC, SACConfig
+    from pets.thompson import ThompsonActor, ThompsonConfig
+
+    sac = SAC(SACConfig(hidden=(16, 16)), 3, 2)
+    critics = LangevinCritics(LangevinConfig(n_chains=3), sac)
+    s, e = sac.init(jax.random.PRNGKey(0)), critics.init(jax.random.PRNGKey(1))
+    actor = ThompsonActor(ThompsonConfig(**kw), sac, critics)
+    whole = jit(actor._act)
+    obs = np.array([0.3, -0.2, 0.1], np.float32)
+    for i in range(5):
+        key = jax.random.PRNGKey(i)
+        for extra in (None, np.array([0.5, -0.5], np.float32)):
+            a, info = actor.act(key, s, e, obs, extra)
+            b, ref = whole(key, s, e, obs, extra)
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+            for x, y in zip(info, ref):
+                np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    other, _ = actor.act(jax.random.PRNGKey(99), s, e, obs)
+    assert not np.array_equal(np.asarray(other), np.asarray(actor.act(jax.random.PRNGKey(0), s, e,
+                                                                     obs)[0]))

@@ -19,7 +19,9 @@ TINY = dict(env="InvertedPendulum-v5", steps=240, learning_starts=80, eval_every
 
 
 def _cfg(tmp_path, name, **kw):
-    return make_config(**{**TINY, "store": str(tmp_path / f"{name}.sqlite"),
+    from pets.config import read_by   # TINY's PETS sizes go to the agents that read them
+    return make_config(**{**read_by(kw.get("agent", "sac"), TINY),
+                          "store": str(tmp_path / f"{name}.sqlite"),
                           "checkpoint_dir": str(tmp_path / f"ck-{name}"), **kw})
 
 
@@ -105,7 +107,8 @@ def test_cli_trains_into_the_store_and_rejects_bad_values(tmp_path, capsys):
     assert db.execute("SELECT COUNT(*) FROM pets_runs WHERE status='done'").fetchone()[0] == 2
     for bad, msg in [(["--tau", "0"], "SACConfig.tau must be in (0.0, 1.0]"),
                      (["--env", "Pong"], "TrainConfig.env must be one of"),
-                     (["--epsilon", "x"], "ThompsonConfig.epsilon must be in [0.0, 1.0], got 'x'"),
+                     (["--agent", "pets-sac", "--epsilon", "x"],
+                      "ThompsonConfig.epsilon must be in [0.0, 1.0], got 'x'"),
                      (["--seeds", "a"], "--seeds must be comma-separated integers")]:
         assert main(["train", "--no-progress", *bad]) == 2
         err = capsys.readouterr().err
