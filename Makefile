@@ -8,7 +8,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-dev
 EXAMPLE := examples/user_families
 
-.PHONY: demo test test-slow figures-deep benchmarks-doc clean
+.PHONY: demo test test-slow figures-deep calibration benchmarks-doc clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,12 @@ test: $(STAMP)
 # Every committed deep-RL figure, redrawn from its CSV and sweep file (docs/results).
 figures-deep: $(STAMP)
 	$(BIN)/python -m paper_figures.committed
+
+# The exploration study's calibration without learning (pets.calibration, a few minutes per
+# arm on 2 cores) and its figure: docs/results/exploration_calibration.csv, docs/figures/.
+calibration: $(STAMP)
+	$(BIN)/python -m pets.calibration --out docs/results/exploration_calibration.csv
+	$(BIN)/python -m paper_figures.exploration_calibration
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow

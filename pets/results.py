@@ -308,3 +308,11 @@ def diversity_runs(store: str | Path) -> dict[str, tuple[list, tuple | None]]:
     finally:
         db.close()
     return out
+
+
+def episode_returns_until(db: sqlite3.Connection, run_id: str,
+                          steps: int) -> list[tuple[int, float]]:
+    """``[(step, return)]`` of run ``run_id``'s training episodes that ended by ``steps``
+    (the ``train/episode_return`` metric), by step."""
+    return db.execute("SELECT step, value FROM pets_metrics WHERE run_id = ? AND step <= ? AND "
+                      "name = 'train/episode_return' ORDER BY step", (run_id, steps)).fetchall()

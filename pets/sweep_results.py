@@ -31,7 +31,8 @@ from lab.validation import UsageError
 
 from . import results
 
-__all__ = ["EvalRow", "COLUMNS", "train_sweeps", "curve_label", "evaluations", "run_configs",
+__all__ = ["EvalRow", "EpisodeRow", "COLUMNS", "train_sweeps", "curve_label", "evaluations",
+           "training_episodes", "run_configs",
            "EXPORT"]
 
 
@@ -147,3 +148,33 @@ def _export(args) -> int | None:
 
 # ``lmclsvi results export --train-sweep`` (entry point of ``lmclsvi.results_export``).
 EXPORT = CommandExtension("; with --train-sweep a deep-RL sweep's evaluation curves", _add_export)
+
+
+class EpisodeRow(NamedTuple):
+    """One stored training episode of one run of a sweep."""
+
+    sweep: str
+    study: str
+    env: str
+    label: str
+    run_id: str
+    seed: int
+    steps: int          # the sweep's budget of the run
+    step: int           # the step the episode ended at
+    episode_return: float
+
+
+def training_episodes(store: str | Path, sweep: str) -> list[EpisodeRow]:
+    """Every training episode of every run of train-sweep ``sweep`` up to the sweep's budget,
+    ordered by study, label, seed, step (``UsageError`` for an unknown sweep)."""
+    db = open_for_reading(store)
+    try:
+        if sweep not in train_sweeps(db):
+            raise UsageError(f"--sweep: no train-sweep {sweep!r} in {store}")
+        rows = [EpisodeRow(sweep, study, env, curve_label(label, study, env), rid, seed, steps,
+                           step, ret)
+                for study, env, label, rid, seed, steps in results.sweep_members(db, sweep)
+                for step, ret in results.episode_returns_until(db, rid, steps)]
+    finally:
+        db.close()
+    return sorted(rows, key=lambda r: (r.study, r.label, r.seed, r.step))

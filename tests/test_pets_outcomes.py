@@ -1,0 +1,69 @@
+"""pets.outcomes and the exploration study's analysis (paper_figures.exploration_outcomes):
+flag hits from returns, Wilson intervals against their closed form, the survival curve, the
+bootstrap difference, and the tables from stored-like rows."""
+import math
+
+import numpy as np
+import pytest
+
+from pets.outcomes import difference_ci, first_hit, hits, survival, wilson
+
+
+def test_a_hit_is_a_positive_return_and_the_first_hit_is_one_based():
+    assert list(hits([-0.3, 0.0, 93.1, -99.9])) == [False, False, True, False]
+    assert first_hit([-1.0, -2.0, 95.0, 97.0]) == 3
+    assert first_hit([-1.0, -0.0]) is None
+    # The bound behind it: 999 steps of |a| = 1 cost 99.9 < 100, the flag's reward.
+    assert 100.0 - 0.1 * 999 > 0
+
+
+def test_wilson_matches_its_closed_form_and_is_not_empty_at_zero():
+    z = 1.959963984540054
+    for k, n in [(0, 20), (3, 20), (20, 20), (7, 10)]:
+        p = k / n
+        c = (p + z * z / (2 * n)) / (1 + z * z / n)
+        h = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+        lo, hi = wilson(k, n)
+        assert lo == pytest.approx(max(0, c - h)) and hi == pytest.approx(min(1, c + h))
+        assert lo <= p <= hi
+    lo, hi = wilson(0, 20)
+    assert lo == 0 and hi == pytest.approx(z * z / (20 + z * z))   # 0.161, not [0, 0]
+    assert wilson(10, 20)[0] == pytest.approx(0.299, abs=1e-3)    # a textbook value
+    with pytest.raises(ValueError):
+        wilson(3, 2)
+
+
+def test_survival_is_the_fraction_without_a_hit_and_refuses_short_runs():
+    e, s, lo, hi = survival([1, 3, None, None], 4)
+    assert list(e) == [0, 1, 2, 3, 4]
+    assert list(s) == [1.0, 0.75, 0.75, 0.5, 0.5]
+    assert np.all(lo <= s) and np.all(s <= hi)
+    with pytest.raises(ValueError, match="fewer than 4"):
+        survival([None, 2], 4, episodes_run=[3, 9])
+
+
+def test_difference_ci_covers_the_difference_and_excludes_zero_only_when_it_should():
+    d, lo, hi = difference_ci([1] * 18 + [0] * 2, [0] * 18 + [1] * 2)
+    assert d == pytest.approx(0.8) and 0 < lo <= d <= hi
+    d, lo, hi = difference_ci([1, 0] * 10, [0, 1] * 10)   # the negative control: no difference
+    assert d == 0 and lo < 0 < hi
+
+
+def test_outcome_tables_from_episode_rows():
+    from paper_figures.exploration_outcomes import arms, comparisons, outcome_rows
+    from pets.sweep_results import EpisodeRow
+
+    rows = []
+    for label, per_seed in [("PETS-SAC (Adam)", [[-1, 95], [-1, -1]]),
+                            ("eps-uniform 0.4", [[-1, -1], [-1, -1]])]:
+        for seed, rets in enumerate(per_seed):
+            for i, r in enumerate(rets):
+                rows.append(EpisodeRow("x", "p0.0010", "MountainCarContinuous-v0", label,
+                                       f"{label}-{seed}", seed, 2000, 999 * (i + 1), r))
+    groups = arms(rows)
+    table = {r["label"]: r for r in outcome_rows(groups)}
+    assert table["PETS-SAC (Adam)"]["hit_seeds"] == 1 and table["PETS-SAC (Adam)"]["episodes"] == 2
+    assert table["PETS-SAC (Adam)"]["median_first_hit"] == 2
+    assert table["eps-uniform 0.4"]["hit_seeds"] == 0
+    (cmp,) = comparisons(groups)
+    assert cmp["arm"] == "PETS-SAC (Adam)" and cmp["difference"] == 0.5
