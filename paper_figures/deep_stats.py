@@ -4,13 +4,20 @@ A curve is a ``(runs, T)`` array of evaluation returns (one row per seed, one co
 evaluation step). What is reported of it:
 
 * the interquartile mean (``iqm``): the 25% trimmed mean over runs, ``floor(runs / 4)`` runs cut
-  at each end (``scipy.stats.trim_mean(x, 0.25)``, rliable's ``aggregate_iqm``);
+  at each end (``scipy.stats.trim_mean(x, 0.25)``, rliable's ``aggregate_iqm``). Below 4 runs
+  it cuts none and *is the plain mean* (3 runs a <= b <= c: (a + b + c) / 3, where the
+  interpolated interquartile mean would be (a + 4b + c) / 6), so tables print it as "mean"
+  there (``format_final``), never as an IQM;
 * its interval (``interval``): with ``MIN_SEEDS_FOR_CI`` = 5 runs or more, the 95% percentile
   bootstrap CI over runs (the same resample of runs for every column, so a curve's CI keeps its
   step-to-step correlation; one task, so rliable's stratified bootstrap is this plain one) from
-  ``N_BOOT`` = 10,000 resamples, enough that the printed endpoints (one decimal) are stable;
-  with fewer runs, the per-seed range [min, max], named so: a bootstrap of 3 runs returns
-  little more than their range and would be mislabelled as a 95% CI;
+  ``N_BOOT`` = 10,000 resamples. The endpoints are not stable to the printed decimal: across
+  bootstrap seeds 0-19 they move by up to 0.13 on SparseReacher's 0-50 scale and by up to 5
+  on InvertedDoublePendulum's 0-9,400 (the committed CSVs), so read an endpoint to about
+  ±0.2 at SparseReacher's scale and ±0.1% of the return scale in general; the IQM itself
+  has no resampling error. With fewer runs, the per-seed range [min, max], named so: a
+  bootstrap of 3 runs returns little more than their range and would be mislabelled as a
+  95% CI;
 * bands of mean ± the sample standard deviation (``ddof = 1``);
 * the fraction of runs that solve a task (final return at or above its threshold).
 
@@ -112,6 +119,11 @@ def final(steps: np.ndarray, returns: np.ndarray, solved_at: Optional[float] = N
                  float(hi[0]), float(last.mean()), tuple(float(r) for r in last[:, 0]), solved)
 
 
+MIN_SEEDS_FOR_IQM = 4   # below it the 25% trimmed mean cuts no run: it is the mean
+
+
 def format_final(f: Final) -> str:
-    """``IQM [lo, hi]`` with the interval's name, one decimal: what tables print."""
-    return f"{f.iqm:.1f} [{f.lo:.1f}, {f.hi:.1f}] ({f.kind})"
+    """``IQM [lo, hi]`` with the interval's name, one decimal: what tables print; below
+    ``MIN_SEEDS_FOR_IQM`` runs the statistic is named for what it is, the mean."""
+    stat = "" if f.runs >= MIN_SEEDS_FOR_IQM else f" = mean of {f.runs} (IQM needs 4)"
+    return f"{f.iqm:.1f}{stat} [{f.lo:.1f}, {f.hi:.1f}] ({f.kind})"

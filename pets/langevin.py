@@ -37,7 +37,7 @@ Q spread (std across chains / |Q| at replay states) was 0.0229 / 0.0196 / 0.0196
 noise changes nothing measurable (the spread comes from the initialisations and the
 minibatches; ∞ and 1e8 differ by 11% with no noise at all, the run-to-run scale), and only
 β = 1e2 (a per-step noise of 2.4e-3 per weight, ≈ 8 Adam steps of η = 3e-4) spreads the
-chains more, by 10-17%, with the chains' loss unchanged (3.79 against 3.55-3.87). One seed
+chains more, by 10-22% (Q spread; 11-21% in action std), with the chains' loss unchanged (3.79 against 3.55-3.87). One seed
 and a short budget: the effect is small and of the order of the noise between runs.
 """
 from __future__ import annotations

@@ -302,11 +302,71 @@ env = ["MountainCarContinuous-v0", "SparseReacher-v5"]
 {_EXPLORATION_AGENTS}
 """
 
+
+def _toml(value) -> str:
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, tuple):
+        return "[" + ", ".join(map(_toml, value)) + "]"
+    return repr(value)
+
+
+def _arm_entries(skip=()) -> str:
+    from .calibration import ARMS
+    rows = [", ".join([f"{k} = {_toml(v)}" for k, v in fields.items()] + [f"label = {_toml(label)}"])
+            for label, fields in ARMS if label not in skip]
+    return "agents = [\n" + "".join(f"  {{ {r} }},\n" for r in rows) + "]"
+
+
+# The exploration study across MountainCar engine powers (pets.calibration, docs/deep-rl.md):
+# every arm of pets.calibration.ARMS (SAC, the OU positive control, eps-uniform, held
+# eps-uniform, PETS-SAC with Adam and DBAS, PETS-SAC with one chain per episode) at three powers
+# where the OU control's first-episode flag rate, measured without learning, spans about 90%
+# (0.0022) to 20% (0.0010); the eps = 0.8 variant at the middle (calibration) level only. Same
+# SAC hyperparameters for every arm (64x64, SAC's defaults); 20 seeds, 30k steps (30 episodes
+# of 999 steps), evaluations of 5 episodes every 5k steps. Outcomes: paper_figures.
+# exploration_outcomes (first-hit survival, any-hit fraction with Wilson intervals).
+POWER_LEVELS = (0.0022, 0.0015, 0.0010)
+CALIBRATION_LEVEL = 0.0015
+
+
+def _power_studies() -> str:
+    out = []
+    for power in POWER_LEVELS:
+        skip = () if power == CALIBRATION_LEVEL else ("eps-uniform 0.8",)
+        out.append(f'[[study]]\nname = "power-{power:.4f}"\npower = {power!r}\n'
+                   f"{_arm_entries(skip)}\n")
+    return "\n".join(out)
+
+
+EXPLORATION_POWER = f"""
+name = "exploration-power"
+description = "Exploration across MountainCar engine powers 0.0022 / 0.0015 / 0.0010: SAC, SAC + OU (positive control), eps-uniform, held eps-uniform, PETS-SAC (Adam, DBAS), PETS-SAC one chain per episode; 64x64, 30k steps, 20 seeds"
+seeds = 20
+env = "MountainCarContinuous-v0"
+steps = 30000
+learning_starts = 1000
+hidden = [64, 64]
+eval_every = 5000
+eval_episodes = 5
+checkpoint_every = 5000
+
+{_power_studies()}"""
+
+# The same grid at a size a test runs in a minute: one level, 1 seed, 1500 steps.
+EXPLORATION_POWER_SMOKE = (EXPLORATION_POWER
+                           .replace('name = "exploration-power"', 'name = "exploration-power-smoke"')
+                           .replace("seeds = 20", "seeds = 1").replace("steps = 30000", "steps = 1500")
+                           .replace("eval_every = 5000", "eval_every = 500")
+                           .replace("checkpoint_every = 5000", "checkpoint_every = 500"))
+
 PRESETS = {"fig1": FIG1, "fig2": FIG2, "fig3": FIG3, "fig5a": FIG5A, "fig5b": FIG5B,
            "fig6": FIG6, "fig1-reduced": FIG1_REDUCED, "fig2-reduced": FIG2_REDUCED,
            "fig3-reduced": FIG3_REDUCED, "fig5a-reduced": FIG5A_REDUCED,
            "fig5b-reduced": FIG5B_REDUCED, "fig6-reduced": FIG6_REDUCED,
-           "exploration": EXPLORATION, "exploration-smoke": EXPLORATION_SMOKE}
+           "exploration": EXPLORATION, "exploration-smoke": EXPLORATION_SMOKE,
+           "exploration-power": EXPLORATION_POWER,
+           "exploration-power-smoke": EXPLORATION_POWER_SMOKE}
 
 
 def preset(name: str) -> DeepSweep:
