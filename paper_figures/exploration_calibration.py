@@ -45,8 +45,8 @@ def draw(path, out) -> list[Path]:
         frac = [k / n for k, n in cells.values()]
         lo, hi = zip(*(wilson(k, n) for k, n in cells.values()))
         x = [p * 1e3 + (i - len(table) / 2) * 0.006 for p in powers]  # dodge the error bars
-        ax.errorbar(x, frac, yerr=[[f - a for f, a in zip(frac, lo)],
-                                   [b - f for f, b in zip(frac, hi)]],
+        ax.errorbar(x, frac, yerr=[[max(f - a, 0.0) for f, a in zip(frac, lo)],
+                                   [max(b - f, 0.0) for f, b in zip(frac, hi)]],
                     marker="o", ms=3, capsize=2, label=arm)
     ns = sorted({n for cells in table.values() for _, n in cells.values()})
     ax.set_xlabel("engine power (x 1e-3; 1.5 is Gymnasium's)")

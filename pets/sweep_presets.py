@@ -353,12 +353,25 @@ checkpoint_every = 5000
 
 {_power_studies()}"""
 
-# The same grid at a size a test runs in a minute: one level, 1 seed, 1500 steps.
-EXPLORATION_POWER_SMOKE = (EXPLORATION_POWER
-                           .replace('name = "exploration-power"', 'name = "exploration-power-smoke"')
-                           .replace("seeds = 20", "seeds = 1").replace("steps = 30000", "steps = 1500")
-                           .replace("eval_every = 5000", "eval_every = 500")
-                           .replace("checkpoint_every = 5000", "checkpoint_every = 500"))
+# The same arms at a size a test runs in minutes: one level, 1 seed, 1500 steps, 32x32, 2 chains.
+EXPLORATION_POWER_SMOKE = f"""
+name = "exploration-power-smoke"
+description = "Exploration-power smoke test: every arm at power 0.0022, 1500 steps, 32x32, 2 chains, 1 seed"
+seeds = 1
+env = "MountainCarContinuous-v0"
+steps = 1500
+learning_starts = 1000
+hidden = [32, 32]
+n_chains = 2
+eval_every = 500
+eval_episodes = 1
+checkpoint_every = 500
+
+[[study]]
+name = "power-0.0022"
+power = 0.0022
+{_arm_entries()}
+"""
 
 PRESETS = {"fig1": FIG1, "fig2": FIG2, "fig3": FIG3, "fig5a": FIG5A, "fig5b": FIG5B,
            "fig6": FIG6, "fig1-reduced": FIG1_REDUCED, "fig2-reduced": FIG2_REDUCED,

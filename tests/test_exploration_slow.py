@@ -41,3 +41,21 @@ def test_exploration_smoke_trains_every_agent_on_both_tasks_and_draws_them(tmp_p
         assert labels == {"SAC", "eps-uniform SAC", "PETS-SAC (Adam)", "PETS-SAC (DBAS)"}
         assert {int(r["step"]) for r in rows} == {500, 1000, 1500}
     assert "per-seed range" in fig.stdout and "| solved |" in fig.stdout
+
+
+def test_exploration_power_smoke_trains_every_arm_and_its_outcomes_are_drawn(tmp_path):
+    """Every arm of the exploration-power study trains on a weaker engine, and the outcome
+    tables (first hits from the stored training episodes) and the survival figure are
+    written from the store."""
+    from paper_figures.exploration_outcomes import draw
+
+    store = tmp_path / "s.sqlite"
+    run = _lmclsvi("train-sweep", "exploration-power-smoke", "--store", str(store), "--workers",
+                   "2", "--no-progress", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    paths = draw(store, "exploration-power-smoke", tmp_path / "fig", tmp_path / "csv")
+    assert all(p.exists() for p in paths)
+    rows = list(csv.DictReader(open(tmp_path / "csv" / "exploration-power-smoke_outcomes.csv")))
+    assert len(rows) == 8 and all(r["seeds"] == "1" and r["episodes"] == "1" for r in rows)
+    episodes = list(csv.DictReader(open(tmp_path / "csv" / "exploration-power-smoke_episodes.csv")))
+    assert episodes and all((float(e["episode_return"]) > 0) == (e["hit"] == "1") for e in episodes)
