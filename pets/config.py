@@ -39,8 +39,11 @@ class TrainConfig:
     """One training run.
 
     Attributes:
-      agent: "sac", "pets-sac", "mbpo", "pets-mbpo", "pomp", "pets-pomp" or "eps-sac" (SAC
-        with a uniform random action with probability ε_t of ``thompson``).
+      agent: "sac", "pets-sac", "mbpo", "pets-mbpo", "pomp", "pets-pomp", "eps-sac" (SAC
+        with a uniform random action with probability ε_t of ``thompson``), or one of the
+        temporally correlated arms of ``pets.explore``: "sac-ou", "eps-sac-hold",
+        "pets-sac-episode". An agent refuses a sub-config setting it does not read
+        (``fields_read``), in one line.
       env: an environment of ``pets.envs.ENVS`` (e.g. Hopper-v5).
       sparse_threshold: the sparse reward's threshold of a sparse-reward env
         (``pets.envs``; None: the env's default).

@@ -34,6 +34,7 @@ from lab.validation import InputError
 from . import results
 from .envs import Env, seed_int
 from .agents import ActInputs
+from .explore import ExploreState
 from .thompson import epsilon_at
 from .train import config_from_json, load_agent, load_dynamics
 
@@ -59,10 +60,11 @@ def rollout_heights(config, base, critics, actor, learner_state, ens_state, step
     for r in range(n_rollouts):
         env.set_state(start)
         obs = obs0
+        explore = ExploreState.fresh(env.act_dim) if kind.episodic else None  # a new episode
         for t in range(horizon):
             key, k = jax.random.split(key)
             action, _ = kind.act(k, ActInputs(base, actor, learner_state, ens_state, dynamics, obs,
-                                              rng, eps, env.act_dim))
+                                              rng, eps, env.act_dim, config, explore))
             obs, _, term, _ = env.step(np.asarray(action))
             heights[r, t] = env.body_height()
             if term:
