@@ -23,6 +23,9 @@ RESULTS, FIGURES, SWEEPS = ROOT / "docs/results", ROOT / "docs/figures", ROOT / 
 # The ablations are a table of final returns (docs/deep-rl.md), not a figure.
 NO_FIGURE = {"mbpo_ip_ablations_InvertedPendulum-v5"}
 DIVERSITY = {"pomp_fig4_reduced_Hopper-v5"}
+# Figures of CSVs that no training run made (no sweep file), each with the command that
+# redraws it from its CSV.
+WITHOUT_RUNS = {"exploration_calibration": "python -m paper_figures.exploration_calibration"}
 
 __all__ = ["stems", "redraw", "main"]
 
@@ -73,6 +76,10 @@ def main(argv=None) -> int:
         return 2
     for stem in args.stems or stems():
         for path in redraw(stem):
+            print(path.relative_to(ROOT))
+    if not args.stems:               # the figures without runs, from their CSVs
+        from .exploration_calibration import draw as calibration
+        for path in calibration(RESULTS / "exploration_calibration.csv", FIGURES):
             print(path.relative_to(ROOT))
     return 0
 

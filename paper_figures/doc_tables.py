@@ -10,7 +10,9 @@ A table in a Markdown file is a block between two comments; the first names its 
 Kinds: ``learning`` (``pets_learning_curves.summary``: final IQM with its interval, mean,
 per-seed finals, and with ``solved-at=RETURN`` the fraction of seeds that solve) of a CSV with
 one figure's evaluation rows (``env=ENV`` picks one env of a CSV with several); ``diversity``
-(``pets_action_diversity.summary``) of an action-diversity CSV.
+(``pets_action_diversity.summary``) of an action-diversity CSV; ``calibration``
+(``exploration_calibration.summary``: flags of episodes per arm and engine power) of the
+exploration calibration's CSV.
 
     python -m paper_figures.doc_tables README.md docs/deep-rl.md           # check: exit 1 if stale
     python -m paper_figures.doc_tables --write README.md docs/deep-rl.md   # rewrite the blocks
@@ -50,8 +52,13 @@ def table(spec: str, root: Path) -> list[str]:
         from . import pets_action_diversity as div
 
         return div.summary(div.curves(div.load_csv(path)))
+    if kind == "calibration":
+        from .exploration_calibration import summary as calibration
+
+        return calibration(path)
     if kind != "learning":
-        raise ValueError(f"table kind must be learning or diversity, got {kind!r}")
+        raise ValueError(f"table kind must be learning, diversity or calibration, got "
+                         f"{kind!r}")
     from .pets_learning_curves import group_curves, summary
     from .train_sweep import read_csv
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from pets.outcomes import wilson
 
-__all__ = ["rates", "draw", "main"]
+__all__ = ["rates", "summary", "draw", "main"]
 
 
 def rates(path) -> dict[str, dict[float, tuple[int, int]]]:
@@ -29,6 +29,19 @@ def rates(path) -> dict[str, dict[float, tuple[int, int]]]:
         cell[0] += int(row["flag"])
         cell[1] += 1
     return {a: {p: tuple(c) for p, c in sorted(v.items())} for a, v in out.items()}
+
+
+def summary(path) -> list[str]:
+    """Markdown rows: per arm, its flags of its episodes at each power (``doc_tables``'
+    ``calibration`` kind)."""
+    table = rates(path)
+    powers = sorted({p for cells in table.values() for p in cells})
+    rows = ["| arm | " + " | ".join(f"{p:.4f}" for p in powers) + " |",
+            "|---|" + "---|" * len(powers)]
+    for arm, cells in table.items():
+        rows.append(f"| {arm} | " + " | ".join(
+            f"{cells[p][0]} / {cells[p][1]}" if p in cells else "" for p in powers) + " |")
+    return rows
 
 
 def draw(path, out) -> list[Path]:

@@ -72,7 +72,8 @@ def test_figure_reads_the_store(tmp_path):
     rows = list(csv.reader(open(write_csv(load_runs(tmp_path / "s.sqlite"), tmp_path / "c.csv"))))
     assert rows[0] == ["env", "label", "run_id", "seed", "step", "mean_return"]
     table = summary(curves["Hopper-v5"])
-    assert any(r.startswith("| SAC | 2 | 2000 | 1.8 [") and "| 1.8 | 2 / 2 | 1.5 |" in r
+    assert any(r.startswith("| SAC | 2 | 2000 | 1.8 = mean of 2 (IQM needs 4) [")
+               and "| 1.8 | 2 / 2 | 1.5 |" in r
                for r in table)  # finals 1.5, 2.0; mean over both evaluations 1.5
     assert len(rows) == 1 + 6 and ["Hopper-v5", "SAC", "sac-1", "1", "2000", "2.0"] in rows
 
@@ -120,7 +121,7 @@ def test_train_sweep_figures_are_one_per_study_and_env_with_the_sweeps_labels(tm
     assert hopper_csv_rows(figures) == 4  # 2 runs x evaluations 1000, 2000 (within budget)
     hopper = next(f for f in figures if f.env == "Hopper-v5")
     assert hopper.paths[0].name == "f_tasks_Hopper-v5.png" and hopper.paths[1].exists()
-    assert any(r.startswith("| SAC | 2 | 2000 | 2.5 [") for r in hopper.table)  # 2.0, 3.0
+    assert any(r.startswith("| SAC | 2 | 2000 | 2.5 = mean of 2") for r in hopper.table)  # 2, 3
     n = next(f for f in figures if f.study == "n")
     assert any(r.startswith("| P[n_chains=5] | 1 | 2000 |") for r in n.table)
     for stored, want in [("t:A[env=X]", "A"), ("t:A[env=X,n=2]", "A[n=2]"),
