@@ -305,26 +305,51 @@ class ThompsonInfo(NamedTuple):
     q_found: jax.Array
 
 
+class _Policy(NamedTuple):
+    """The part of the learner's state the search reads."""
+    actor_params: object
+    critic_params: object
+
+
+class _Chains(NamedTuple):
+    """The part of the ensemble's state the search reads (``LangevinCritics.chain``)."""
+    params: object
+
+
 class ThompsonActor:
-    """``act(key, sac_state, ens_state, obs (d,), extra=None) -> (action (m,), ThompsonInfo)``,
+    """``act(key, sac_state, ens_state, obs (d,), extra=None, chain=None) -> (action (m,),
+    ThompsonInfo)``,
     jitted.
 
     ``extra`` (m,), if given, is one more candidate action in (-1, 1) added to the policy
     samples: an Adam start, or a member of DBAS's initial set (PETS-POMP passes the D3P
-    planner's action there, ``pets.pomp``).
+    planner's action there, ``pets.pomp``). ``chain``, if given, is the chain to maximise
+    instead of a uniformly drawn one (the key is split the same way either way).
     """
 
     def __init__(self, config: ThompsonConfig, sac, critics):
         self.config = config
         self.sac = sac
         self.critics = critics
-        self.act = jit(self._act)
+        self._program = jit(self._act)
 
-    def _act(self, key, sac_state, ens_state, obs, extra=None):
+    def act(self, key, sac_state, ens_state, obs, extra=None, chain=None):
+        """The jitted search, given only the parameters it reads: the policy's (and the main
+        critic's for ``select="critic"``) and the chains'. The same program on the same
+        numbers as passing the whole states, bit for bit, without flattening and checking
+        their optimiser states at every call (``benchmarks/pets_search_speed.py``)."""
+        critic = sac_state.critic_params if self.config.select == "critic" else None
+        return self._program(key, _Policy(sac_state.actor_params, critic),
+                             _Chains(ens_state.params), obs, extra, chain)
+
+    def _act(self, key, sac_state, ens_state, obs, extra=None, chain=None):
         cfg = self.config
         obs = jnp.asarray(obs, F32)
         k_chain, k_policy, k_search = jax.random.split(key, 3)
-        i = jax.random.randint(k_chain, (), 0, self.critics.config.n_chains, jnp.int32)
+        if chain is None:  # §3.2: a chain per action decision
+            i = jax.random.randint(k_chain, (), 0, self.critics.config.n_chains, jnp.int32)
+        else:              # a chain the caller committed to (pets.explore)
+            i = jnp.asarray(chain, jnp.int32)
         params_i = self.critics.chain(ens_state, i)
 
         def q_chain(a):  # (N, m) -> (N,): mean of chain i's twin heads

@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pets.agents import DEEP_AGENTS
-from pets.config import TrainConfig, make_config
+from pets.config import TrainConfig, make_config, read_by
 
 __all__ = ["TINY_MODEL_BASED", "TINY_POMP", "tiny_config"]
 
@@ -34,7 +34,9 @@ TINY_POMP = dict(
 def tiny_config(tmp_path: Path | None, agent: str, steps: int, **over) -> TrainConfig:
     """The tiny config of ``agent`` for ``steps`` environment steps (see the module doc)."""
     root = tmp_path or Path(".")
-    fields = {**TINY_MODEL_BASED, **(TINY_POMP if "pomp" in DEEP_AGENTS[agent].configs else {}),
+    shared = {**TINY_MODEL_BASED, **(TINY_POMP if "pomp" in DEEP_AGENTS[agent].configs else {})}
+    # The shared sizes go to the agents that read them (make_config refuses the others).
+    fields = {**read_by(agent, shared),
               "agent": agent, "steps": steps, "store": str(root / "r.sqlite"),
               "checkpoint_dir": str(root / "ck"), **over}
     return make_config(**fields)
