@@ -29,6 +29,9 @@ import numpy as np
 
 from .analysis import group_runs, group_settings, setting_report
 from .exponents import hierarchical_bootstrap
+from lab.cli import run_program
+from lab.validation import InputError
+
 from .results import Store
 
 KEPT = ("label", "agent", "K", "instances", "seeds_per_instance", "final_regret",
@@ -163,7 +166,7 @@ def report(store: Store, sweep: str = "assumptions", curves: list | None = None)
             "trap": trap, "trap_ratio_to_certified": trap_ratios(trap), "theory": theory}
 
 
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m lmclsvi.assumptions",
         description="Tables of the assumption study (t* and the start rule, PL against a trap, "
@@ -172,7 +175,13 @@ def main(argv=None) -> int:
     parser.add_argument("--sweep", default="assumptions")
     parser.add_argument("--json", metavar="PATH", help="write the tables as JSON here")
     parser.add_argument("--csv", metavar="PATH", help="write the curves as CSV here")
-    args = parser.parse_args(argv)
+    parser.set_defaults(run=_run)
+    return parser
+
+
+def _run(args, extra) -> int:
+    if extra:
+        raise InputError(f"unrecognized arguments: {' '.join(extra)}")
     curves: list = []
     with Store(args.store, readonly=True) as store:
         rep = report(store, args.sweep, curves)
@@ -181,10 +190,9 @@ def main(argv=None) -> int:
             writer = csv.DictWriter(f, fieldnames=list(curves[0]) if curves else ["study"])
             writer.writeheader()
             writer.writerows(curves)
-    text = json.dumps(rep, indent=1, default=float)
     if args.json:
         with open(args.json, "w") as f:
-            f.write(text + "\n")
+            f.write(json.dumps(rep, indent=1, default=float) + "\n")
     for part in ("tstar", "trap", "theory"):
         for r in rep[part]:
             gap = f", gap last 1/8 {r['gap_last_eighth']:.2e}" if "gap_last_eighth" in r else ""
@@ -192,6 +200,10 @@ def main(argv=None) -> int:
                   f"{r['exponent_T_curve']:.2f} [{r['exponent_T_curve_ci'][0]:.2f}, "
                   f"{r['exponent_T_curve_ci'][1]:.2f}]{gap}")
     return 0
+
+
+def main(argv=None) -> int:
+    return run_program(_parser, argv)
 
 
 if __name__ == "__main__":

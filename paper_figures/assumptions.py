@@ -25,6 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
+from lab.cli import run_program
+from lab.validation import InputError
+
 from .common import save
 
 T_STAR_ORDER = (1, 2, 5, 20, 100, "prop-c3")
@@ -128,16 +131,30 @@ def draw(report_path: Path, curves_path: Path, out: Path) -> list[Path]:
     return written
 
 
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m paper_figures.assumptions",
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("--report", default="docs/results/assumptions_report.json")
     parser.add_argument("--curves", default="docs/results/assumptions_curves.csv")
     parser.add_argument("--out", default="docs/figures")
-    args = parser.parse_args(argv)
+    parser.set_defaults(run=_run)
+    return parser
+
+
+def _run(args, extra) -> int:
+    if extra:
+        raise InputError(f"unrecognized arguments: {' '.join(extra)}")
+    for name in ("report", "curves"):
+        if not Path(getattr(args, name)).is_file():
+            raise InputError(f"--{name}: no such file {getattr(args, name)} (write it with "
+                             f"python -m lmclsvi.assumptions)")
     for path in draw(Path(args.report), Path(args.curves), Path(args.out)):
         print(path)
     return 0
+
+
+def main(argv=None) -> int:
+    return run_program(_parser, argv)
 
 
 if __name__ == "__main__":

@@ -24,11 +24,11 @@ from synthetic_mdps import gym_env  # noqa: E402
 
 def small(family):
     """Small instances of every family (the chain fixes d = S + 1, lower-bound S = 2, d = 2m + 1,
-    pl-rotated needs d >= 3m + 2)."""
+    pl-rotated needs d >= 3m + 2, far-trap d >= 5)."""
     kw = dict(action_dim=1, horizon=4, n_states=5)
     if family == "lower-bound":
         return dict(kw, n_states=2, feature_dim=3, **default_params(family))
-    if family == "pl-rotated":                    # a start state and two state coordinates
+    if family in ("pl-rotated", "far-trap"):      # a start state and two state coordinates
         return dict(kw, feature_dim=5)
     return kw if family == "chain" else dict(kw, feature_dim=4)
 

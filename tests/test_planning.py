@@ -26,7 +26,9 @@ def action_grid(m, n):
 
 # The built-in families (installed plugin families are tested in test_user_families.py).
 BUILTIN = sm.registry.BUILTIN_NAMES
-CASES = [(family, m, {}) for family in BUILTIN for m in (1, 2)] + [
+# far-trap has one action dimension (its trap lies on the action line).
+CASES = [(family, m, {}) for family in BUILTIN for m in (1, 2)
+         if not (family == "far-trap" and m > 1)] + [
     ("pl-curved", m, {"optimum_offset": 0.7}) for m in (1, 2)]
 
 
