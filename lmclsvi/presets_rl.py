@@ -54,11 +54,15 @@ TESTBED_RL_MDP = 'family = "pl-rotated", reward_noise = "bernoulli"'
 # (myopic) or exploration (always-centre).
 TESTBED_RL_REQUIRES = {"always_centre": 0.10, "myopic": 0.10, "best_fixed": 0.09,
                        "best_per_step": 0.075, "spread_min": 0.5}
+# The reference agents of every study here: the certified argmax of the same LMC sample, and
+# exact-posterior Thompson sampling (J = infinity) with it.
+_CERTIFIED = '{ agent = "lmc-lsvi-exact", lmc_steps = 20, inverse_temperature = 2.0, label = "certified argmax (J = 20)" }'
+_EXACT_TS = '{ agent = "lmc-lsvi-exact", lmc_sampler = "posterior", inverse_temperature = 2.0, label = "exact-posterior TS (J = inf)" }'
 _RL_AGENTS = """
   { agent = "lmc-lsvi", lmc_steps = 20, ascent_steps = 20, inverse_temperature = 2.0, label = "Alg. 3 (J = 20, beta = 2)" },
-  { agent = "lmc-lsvi-exact", lmc_steps = 20, inverse_temperature = 2.0, label = "certified argmax (J = 20)" },
+  """ + _CERTIFIED + """,
   { agent = "lmc-lsvi-exact", lmc_steps = 200, inverse_temperature = 2.0, label = "certified argmax (J = 200)" },
-  { agent = "lmc-lsvi-exact", lmc_sampler = "posterior", inverse_temperature = 2.0, label = "exact-posterior TS (J = inf)" },
+  """ + _EXACT_TS + """,
   { agent = "bandit-ts", lmc_sampler = "posterior", inverse_temperature = 2.0, label = "bandit-only TS" },
   { agent = "eps-greedy", ascent_steps = 20, label = "eps-greedy (0.1)" },
   { agent = "eps-greedy", ascent_steps = 20, epsilon = 0.0, label = "greedy (eps = 0)" },
@@ -101,7 +105,7 @@ mdp_seed = {{ range = [0, 8] }}
 # Algorithm 3 of the T study, over t* (Prop. C.3's t* included) and the ascent's start rule.
 _TSTAR_AGENTS = """
   { agent = "lmc-lsvi", lmc_steps = 20, inverse_temperature = 2.0, ascent_steps = [1, 2, 5, 20, 100, "prop-c3"], ascent_init = ["previous", "centre"], label = "Alg. 3" },
-  { agent = "lmc-lsvi-exact", lmc_steps = 20, inverse_temperature = 2.0, label = "certified argmax (J = 20)" },
+  """ + _CERTIFIED + """,
 """
 
 
@@ -113,8 +117,8 @@ TRAP_MDP = 'family = "far-trap", reward_noise = "bernoulli"'
 _TRAP_AGENTS = """
   { agent = "lmc-lsvi", lmc_steps = 20, ascent_steps = 20, inverse_temperature = 2.0, label = "Alg. 3 (previous action)" },
   { agent = "lmc-lsvi", lmc_steps = 20, ascent_steps = 20, inverse_temperature = 2.0, ascent_init = "best-of-n", ascent_starts = 8, label = "Alg. 3 (best of 8 uniform starts)" },
-  { agent = "lmc-lsvi-exact", lmc_steps = 20, inverse_temperature = 2.0, label = "certified argmax (J = 20)" },
-  { agent = "lmc-lsvi-exact", lmc_sampler = "posterior", inverse_temperature = 2.0, label = "exact-posterior TS (J = inf)" },
+  """ + _CERTIFIED + """,
+  """ + _EXACT_TS + """,
 """
 
 

@@ -47,6 +47,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core import InvalidMDPError, LinearMDP, Param, size_params
+from .pl_rotated import group_laws, rich_and_poor_states
 from .softmax_anchors import SoftmaxAnchorFeatures
 
 NAME = "far-trap"
@@ -130,18 +131,8 @@ def make(rng: np.random.Generator, params: dict) -> LinearMDP:
                               f"coordinates and the near, far and valley ones), got {d}")
     state = np.arange(d - 3)
     near, far, valley = d - 3, d - 2, d - 1
-    rich = (np.arange(S) >= 1) & (np.arange(S) <= S // 2)
-    poor = np.arange(S) > S // 2
-
-    # The state parts, as in pl-rotated: state 0 all on state coordinate 0 (the start), the
-    # others on the remaining state coordinates; rich states small s_x, poor ones large.
-    sigma = np.zeros((S, d))
-    sigma[0, state[0]] = 1.0
-    sigma[1:, state[1:]] = rng.dirichlet(np.ones(len(state) - 1), size=S - 1)
-    s_max = params["state_weight_max"]
-    s = np.where(rich, rng.uniform(0.0, 0.1 * s_max, size=S),
-                 rng.uniform(0.9 * s_max, s_max, size=S))
-    s[0] = s_max
+    # The state parts, as in pl-rotated: the start, rich and poor states.
+    sigma, s, rich, poor = rich_and_poor_states(rng, S, d, state, params["state_weight_max"])
 
     # Four bumps per state on the action line: the outer valley, near, the valley between,
     # far; the far side balanced over the rich and over the poor states.
@@ -165,8 +156,7 @@ def make(rng: np.random.Generator, params: dict) -> LinearMDP:
     theta[:, near] = params["reward_near"] + rng.uniform(-0.05, 0.05, size=H)
     theta[:, far] = np.clip(params["reward_far"] + rng.uniform(-0.05, 0.05, size=H), 0.0, 1.0)
     tau, rho = params["transition_tilt"], params["transition_sensitivity"]
-    to_rich = np.where(rich, tau / rich.sum(), np.where(poor, (1 - tau) / poor.sum(), 0.0))
-    to_poor = np.where(rich, (1 - tau) / rich.sum(), np.where(poor, tau / poor.sum(), 0.0))
+    to_rich, to_poor = group_laws(rich, poor, tau)
     xi = np.empty((d, S))
     xi[state], xi[near], xi[valley], xi[far] = to_poor, to_poor, to_poor, to_rich
     xi[state[0]] = rich / rich.sum()

@@ -153,6 +153,31 @@ class RotatedArcFeatures(ArcFeatures):
         return self.half_width + np.abs(self.arc_angles(w)) < math.pi
 
 
+def rich_and_poor_states(rng: np.random.Generator, S: int, d: int, state: np.ndarray,
+                         s_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The state layout of this family (and of ``far-trap``): state 0 is the start, with all
+    its state part on state coordinate 0; states 1 .. S/2 are rich (s_x ~ U[0, 0.1 s_max]),
+    the others poor (s_x ~ U[0.9 s_max, s_max]), each with a Dirichlet(1) state part over the
+    other state coordinates ``state[1:]``. Returns sigma (S, d), s (S,), rich (S,) bool,
+    poor (S,) bool."""
+    sigma = np.zeros((S, d))
+    sigma[0, state[0]] = 1.0
+    sigma[1:, state[1:]] = rng.dirichlet(np.ones(len(state) - 1), size=S - 1)
+    rich = (np.arange(S) >= 1) & (np.arange(S) <= S // 2)
+    poor = np.arange(S) > S // 2
+    s = np.where(rich, rng.uniform(0.0, 0.1 * s_max, size=S), rng.uniform(0.9 * s_max, s_max, size=S))
+    s[0] = s_max
+    return sigma, s, rich, poor
+
+
+def group_laws(rich: np.ndarray, poor: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """The next-state laws (S,) that put mass tau on the rich (poor) states and 1 - tau on the
+    others, uniformly within each group (0 on the start state)."""
+    to_rich = np.where(rich, tau / rich.sum(), np.where(poor, (1 - tau) / poor.sum(), 0.0))
+    to_poor = np.where(rich, (1 - tau) / rich.sum(), np.where(poor, tau / poor.sum(), 0.0))
+    return to_rich, to_poor
+
+
 def _tilted(z: np.ndarray, kappa: float) -> np.ndarray:
     """The distribution over states proportional to exp(kappa z): (S,)."""
     p = np.exp(kappa * (z - z.max()))
@@ -179,14 +204,7 @@ def make(rng: np.random.Generator, params: dict) -> LinearMDP:
     # the other state coordinates, whose xi leads to the poor states. In each group the turns
     # are stratified over [-o_max, o_max] in a random order, so the optimum spreads over the
     # states of either group and its sign is balanced over them.
-    sigma = np.zeros((S, d))
-    sigma[0, state[0]] = 1.0
-    sigma[1:, state[1:]] = rng.dirichlet(np.ones(len(state) - 1), size=S - 1)
-    rich = (np.arange(S) >= 1) & (np.arange(S) <= S // 2)
-    poor = np.arange(S) > S // 2
-    s_max = params["state_weight_max"]
-    s = np.where(rich, rng.uniform(0.0, 0.1 * s_max, size=S), rng.uniform(0.9 * s_max, s_max, size=S))
-    s[0] = s_max
+    sigma, s, rich, poor = rich_and_poor_states(rng, S, d, state, params["state_weight_max"])
     offsets = np.zeros((S, m))
     for group in (rich, poor):
         n = int(group.sum())
@@ -201,8 +219,7 @@ def make(rng: np.random.Generator, params: dict) -> LinearMDP:
     theta[:, lean] = params["reward_lean"] + rng.uniform(-0.05, 0.05, size=(H, m))
 
     tau = params["transition_tilt"]
-    to_rich = np.where(rich, tau / rich.sum(), np.where(poor, (1 - tau) / poor.sum(), 0.0))
-    to_poor = np.where(rich, (1 - tau) / rich.sum(), np.where(poor, tau / poor.sum(), 0.0))
+    to_rich, to_poor = group_laws(rich, poor, tau)
     xi = np.empty((d, S))
     xi[far] = params["far_rich_share"] * to_rich + (1 - params["far_rich_share"]) * to_poor
     xi[g], xi[lean], xi[state] = to_rich, to_poor, to_poor
