@@ -97,8 +97,9 @@ def curves_figure(rows: list[dict], curves: dict, out: Path, name: str, title: s
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("episode k")
-    ax.set_ylabel("cumulative regret (instance mean; band: min-max over instances)")
-    ax.set_title(f"{title}: {_budget(rows)}", fontsize=10)
+    ax.set_ylabel("cumulative regret")
+    ax.set_title(f"{title}: {_budget(rows)}\nline: instance mean of seed means; band: min-max "
+                 f"over instances", fontsize=10)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=8)
     fig.tight_layout()
     paths = save(fig, out, name)
