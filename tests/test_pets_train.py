@@ -241,6 +241,8 @@ def test_action_diversity_acts_with_the_runs_epsilon_for_every_agent_with_epsilo
         monkeypatch.setitem(agents.DEEP_AGENTS, name,
                             agents.DEEP_AGENTS[name]._replace(act=record_eps))
         seen.clear()
-        cfg = make_config(agent=name, env="Hopper-v5", epsilon=0.3)
+        # sac reads no epsilon (one given to it is refused), and acts at 0 whatever the default
+        given = {} if name == "sac" else {"epsilon": 0.3}
+        cfg = make_config(agent=name, env="Hopper-v5", **given)
         rollout_heights(cfg, None, None, None, None, None, step=0, n_rollouts=2, horizon=3)
         assert seen and set(seen) == {want}, name
