@@ -42,7 +42,8 @@ def test_every_deep_figure_has_its_csv_and_sweep_file():
     from paper_figures.committed import WITHOUT_RUNS, stems
 
     theory = {"chains", "exponents", "pl_vs_multimodal", "regret_per_episode", "regret_vs_T",
-              "testbed_exponents", "testbed_regret", "testbed-rl_regret", "tstar_ablation"}
+              "testbed_exponents", "testbed_regret", "testbed-rl_regret", "tstar_ablation",
+              "assumptions_theory", "assumptions_trap", "assumptions_tstar"}
     figures = {p.stem for p in (ROOT / "docs/figures").glob("*.png")} - theory - set(WITHOUT_RUNS)
     assert figures == set(stems()), sorted(figures ^ set(stems()))
     assert all((ROOT / "docs/results" / f"{stem}.csv").is_file() for stem in WITHOUT_RUNS)
