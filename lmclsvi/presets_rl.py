@@ -70,13 +70,18 @@ _RL_AGENTS = """
 """
 
 
-def _testbed_rl(name: str, description: str, seeds: int, episodes: int, instances: int) -> str:
+def _header(name: str, description: str, seeds: int, episodes: int, instances: int) -> str:
+    """A sweep's top-level keys: seeds per instance, K and instance seeds 0..instances-1."""
     return f"""
 name = "{name}"
 description = "{description}"
 seeds = {seeds}
 episodes = {episodes}
-mdp_seed = {{ range = [0, {instances}] }}
+mdp_seed = {{ range = [0, {instances}] }}"""
+
+
+def _testbed_rl(name: str, description: str, seeds: int, episodes: int, instances: int) -> str:
+    return _header(name, description, seeds, episodes, instances) + f"""
 [[study]]
 name = "T"
 mdp = [{{ {TESTBED_RL_MDP} }}]
@@ -125,12 +130,7 @@ _TRAP_AGENTS = """
 def _assumptions(name: str, description: str, seeds: int, episodes: int, instances: int,
                  trap_episodes: int, theory: bool) -> str:
     theory_part = theory_study(TESTBED_RL_MDP, None, '["sqrt", "literal", "proof"]') if theory else ""
-    return f"""
-name = "{name}"
-description = "{description}"
-seeds = {seeds}
-episodes = {episodes}
-mdp_seed = {{ range = [0, {instances}] }}
+    return _header(name, description, seeds, episodes, instances) + f"""
 [[study]]            # t* and the start rule against Prop. C.3's t* and the certified argmax
 name = "tstar"
 mdp = [{{ {TESTBED_RL_MDP} }}]
