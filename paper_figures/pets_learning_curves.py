@@ -16,7 +16,6 @@ Writes OUT/PREFIX_ENV.png and .pdf (PREFIX defaults to pets_learning_curves) and
 from __future__ import annotations
 
 import argparse
-import json
 from collections import defaultdict
 from pathlib import Path
 
