@@ -41,30 +41,30 @@ KEPT = ("label", "agent", "K", "instances", "seeds_per_instance", "final_regret"
 
 
 def _setting_rows(runs) -> dict[str, dict]:
-    """label -> the kept numbers of ``setting_report`` (one setting per label)."""
-    settings = group_settings(group_runs(runs))
-    return {st.label: {k: v for k, v in setting_report(st).items() if k in KEPT}
-            | {"per_instance_final": {p["mdp_seed"]: p["final_regret"]
-                                      for p in setting_report(st)["per_instance"]}}
-            for st in settings}
+    """label -> the kept numbers of ``setting_report`` (one setting per label), with each
+    instance's final regret."""
+    rows = {}
+    for st in group_settings(group_runs(runs)):
+        rep = setting_report(st)
+        rows[st.label] = {k: v for k, v in rep.items() if k in KEPT} | {
+            "per_instance_final": {p["mdp_seed"]: p["final_regret"] for p in rep["per_instance"]}}
+    return rows
 
 
 def _gap_summary(runs) -> dict:
     """The ascent's optimisation gap over (instances, seeds): mean over the first and the last
     eighth of the episodes (hierarchical CI on the last), and the max over the last eighth."""
-    by_seed: dict[int, list] = defaultdict(list)
-    for r in runs:
-        by_seed[r.mdp_params["seed"]].append(r)
-    gaps = np.stack([np.stack([r.diagnostics["ascent_gap"] for r in sorted(rs, key=lambda r: r.seed)])
-                     for _, rs in sorted(by_seed.items())])                  # (inst, seeds, K)
-    worst = np.stack([np.stack([r.diagnostics["ascent_gap_max"] for r in rs])
-                      for rs in by_seed.values()])
-    K = gaps.shape[-1]
-    eighth = max(K // 8, 1)
+    by_instance: dict[int, list] = defaultdict(list)
+    for r in sorted(runs, key=lambda r: r.seed):
+        by_instance[r.mdp_params["seed"]].append(r)
+    gaps = np.stack([np.stack([r.diagnostics["ascent_gap"] for r in rs])
+                     for _, rs in sorted(by_instance.items())])                  # (inst, seeds, K)
+    eighth = max(gaps.shape[-1] // 8, 1)
     first, last = gaps[..., :eighth].mean(axis=-1), gaps[..., -eighth:].mean(axis=-1)
     value, ci = hierarchical_bootstrap(last[..., None], lambda c: c[0])
+    worst = max(float(r.diagnostics["ascent_gap_max"][-eighth:].max()) for r in runs)
     return {"gap_first_eighth": float(first.mean()), "gap_last_eighth": value,
-            "gap_last_eighth_ci": ci, "gap_max_last_eighth": float(worst[..., -eighth:].max())}
+            "gap_last_eighth_ci": ci, "gap_max_last_eighth": worst}
 
 
 def _prop_c3_steps(runs) -> dict:

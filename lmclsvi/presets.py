@@ -38,8 +38,8 @@ studies in ``presets_rl`` (their docstrings explain their choices).
 from __future__ import annotations
 
 from .presets_rl import (ASSUMPTIONS, ASSUMPTIONS_SMOKE, TESTBED_RL, TESTBED_RL_MDP,
-                         TESTBED_RL_REQUIRES, TESTBED_RL_SMOKE, TESTBED_RL_THEORY, _RL_AGENTS,
-                         theory_study)
+                         TESTBED_RL_REQUIRES, TESTBED_RL_SMOKE, TESTBED_RL_THEORY, RL_AGENTS,
+                         sweep_header, theory_study)
 from .presets_scaling import SCALING, SCALING_SMOKE
 from .sweepfile import Sweep, load
 
@@ -210,13 +210,9 @@ agents = [
 ]
 """
 
-TESTBED = f"""
-name = "testbed"
-description = "the regret study on noisy far-optimum instances: T (every agent, K = 64,000), theory mode, d and H on budget-scaled hard instances"
-seeds = 4
-episodes = 64000
-mdp_seed = {{ range = [0, 8] }}
-""" + _testbed_t_study("""
+TESTBED = sweep_header(
+    "testbed", "the regret study on noisy far-optimum instances: T (every agent, K = 64,000), "
+    "theory mode, d and H on budget-scaled hard instances", 4, 64000, 8) + "\n" + _testbed_t_study("""
   { agent = "random" },
   { agent = "lsvi-ucb", ascent_steps = 20, label = "lsvi-ucb (c = 0.05)" },
   { agent = "lmc-lsvi-optimistic", n_chains = 4, lmc_steps = 20, ascent_steps = 20, inverse_temperature = 2.0, label = "optimistic, 4 chains (beta = 2)" },
@@ -268,16 +264,13 @@ mdp_seed = {{ range = [0, 2] }}
 # What ``make demo`` runs: the RL test bed's T study at a small scale, with the agents that
 # show what it tests (the learner, the two that do not explore on purpose, the one that ignores
 # the future, and random).
-DEMO = f"""
-name = "demo"
-description = "Algorithm 3 against greedy, eps-greedy, the bandit-only control and random on the RL test bed's instances (pl-rotated, Bernoulli rewards)"
-seeds = 2
-episodes = 4000
-mdp_seed = {{ range = [0, 2] }}
+DEMO = sweep_header(
+    "demo", "Algorithm 3 against greedy, eps-greedy, the bandit-only control and random on the "
+    "RL test bed's instances (pl-rotated, Bernoulli rewards)", 2, 4000, 2) + f"""
 [[study]]
 name = "T"
 mdp = [{{ {TESTBED_RL_MDP} }}]
-agents = [{"".join(line + chr(10) for line in _RL_AGENTS.splitlines()
+agents = [{"".join(line + chr(10) for line in RL_AGENTS.splitlines()
                    if "certified" not in line and "exact-posterior" not in line)}]
 """
 

@@ -58,7 +58,7 @@ TESTBED_RL_REQUIRES = {"always_centre": 0.10, "myopic": 0.10, "best_fixed": 0.09
 # exact-posterior Thompson sampling (J = infinity) with it.
 _CERTIFIED = '{ agent = "lmc-lsvi-exact", lmc_steps = 20, inverse_temperature = 2.0, label = "certified argmax (J = 20)" }'
 _EXACT_TS = '{ agent = "lmc-lsvi-exact", lmc_sampler = "posterior", inverse_temperature = 2.0, label = "exact-posterior TS (J = inf)" }'
-_RL_AGENTS = """
+RL_AGENTS = """
   { agent = "lmc-lsvi", lmc_steps = 20, ascent_steps = 20, inverse_temperature = 2.0, label = "Alg. 3 (J = 20, beta = 2)" },
   """ + _CERTIFIED + """,
   { agent = "lmc-lsvi-exact", lmc_steps = 200, inverse_temperature = 2.0, label = "certified argmax (J = 200)" },
@@ -70,7 +70,7 @@ _RL_AGENTS = """
 """
 
 
-def _header(name: str, description: str, seeds: int, episodes: int, instances: int) -> str:
+def sweep_header(name: str, description: str, seeds: int, episodes: int, instances: int) -> str:
     """A sweep's top-level keys: seeds per instance, K and instance seeds 0..instances-1."""
     return f"""
 name = "{name}"
@@ -81,11 +81,11 @@ mdp_seed = {{ range = [0, {instances}] }}"""
 
 
 def _testbed_rl(name: str, description: str, seeds: int, episodes: int, instances: int) -> str:
-    return _header(name, description, seeds, episodes, instances) + f"""
+    return sweep_header(name, description, seeds, episodes, instances) + f"""
 [[study]]
 name = "T"
 mdp = [{{ {TESTBED_RL_MDP} }}]
-agents = [{_RL_AGENTS}]
+agents = [{RL_AGENTS}]
 """
 
 
@@ -96,15 +96,11 @@ TESTBED_RL = _testbed_rl(
 TESTBED_RL_SMOKE = _testbed_rl("testbed-rl-smoke", "the RL test bed's shape in minutes", 2,
                                1000, 2)
 # Theory mode on the RL test bed, one task per reading of beta_K (exact-law sampler, J_k
-# uncapped): Prop. C.3's t* is 140-289 steps there (L / mu up to 92), and beta_K is 3e-4
-# ("sqrt"), 2e-2 ("literal") and 2e-6 ("proof") at K = 64,000.
-TESTBED_RL_THEORY = f"""
-name = "testbed-rl-theory"
-description = "theory mode on the RL test bed under each reading of beta_K, K = 64,000"
-seeds = 4
-episodes = 64000
-mdp_seed = {{ range = [0, 8] }}
-""" + theory_study(TESTBED_RL_MDP, None, '["sqrt", "literal", "proof"]')
+# uncapped): Prop. C.3's t* is 46-702 steps per h there (measured on mdp seeds 0-7), and
+# beta_K is 3e-4 ("sqrt"), 2e-2 ("literal") and 2e-6 ("proof") at K = 64,000.
+TESTBED_RL_THEORY = sweep_header(
+    "testbed-rl-theory", "theory mode on the RL test bed under each reading of beta_K, "
+    "K = 64,000", 4, 64000, 8) + "\n" + theory_study(TESTBED_RL_MDP, None, '["sqrt", "literal", "proof"]')
 
 
 # Algorithm 3 of the T study, over t* (Prop. C.3's t* included) and the ascent's start rule.
@@ -130,7 +126,7 @@ _TRAP_AGENTS = """
 def _assumptions(name: str, description: str, seeds: int, episodes: int, instances: int,
                  trap_episodes: int, theory: bool) -> str:
     theory_part = theory_study(TESTBED_RL_MDP, None, '["sqrt", "literal", "proof"]') if theory else ""
-    return _header(name, description, seeds, episodes, instances) + f"""
+    return sweep_header(name, description, seeds, episodes, instances) + f"""
 [[study]]            # t* and the start rule against Prop. C.3's t* and the certified argmax
 name = "tstar"
 mdp = [{{ {TESTBED_RL_MDP} }}]

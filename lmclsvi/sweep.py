@@ -30,7 +30,7 @@ from lab.validation import ConfigError
 from .results import RunRecord, Store
 from .sweepfile import Sweep, Task
 
-__all__ = ["EXECUTORS", "check_executor", "execute_task", "execute_tasks", "program_groups",
+__all__ = ["EXECUTORS", "check_executor", "execute_task", "program_groups",
            "program_jobs",
            "pending_tasks", "run_sweep", "projected_cost", "check_budget"]
 
@@ -60,12 +60,6 @@ def execute_task(task: Task) -> list[RunRecord]:
                 result.v_star, result.gap_bound, result.seconds / len(task.seeds),
                 package_version(), result.regret[i], diagnostics))
     return records
-
-
-def execute_tasks(tasks: list[Task]) -> list[list[RunRecord]]:
-    """``execute_task`` of each task, in one process: tasks that share a compiled program
-    (``runner.program_key``) compile it once here, whatever the persistent cache holds."""
-    return [execute_task(t) for t in tasks]
 
 
 def _chain_task(job: tuple[tuple[Task, ...], int]) -> list[RunRecord]:

@@ -94,10 +94,10 @@ class TrapFeatures(SoftmaxAnchorFeatures):
         q = self.features(states[:, None], grid[None, :, None], xp) @ w             # (S, GRID)
         a = grid[xp.argmax(q, axis=1)]                                               # (S,)
         best = xp.max(q, axis=1)
+        h = 2.0 / (GRID - 1)                                   # the grid step
         for _ in range(NEWTON_STEPS):
             g, curv = self._derivatives(states, a, w, xp)
             step = xp.where(curv < 0, -g / xp.where(curv < 0, curv, -1.0), 0.0)
-            h = 2.0 / (GRID - 1)                          # the grid step
             trial = xp.clip(a + xp.clip(step, -h, h), -1.0, 1.0)
             q_trial = self.features(states, trial[:, None], xp) @ w
             better = q_trial > best
