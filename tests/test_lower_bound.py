@@ -103,6 +103,24 @@ def test_maximiser_is_certified_against_brute_force_and_a_wrong_one_is_caught(m,
     assert not brute_force_holds(FirstSignWrong(m), w)          # the negative control
 
 
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 6), st.integers(0, 2**31 - 1), st.booleans())
+def test_the_in_program_argmax_is_the_host_one_bit_for_bit(m, seed, with_ties):
+    from lmclsvi.jax64 import jnp                 # float64, as inside an agent's program
+    from lmclsvi.linear_env import LinearEnv
+    w = np.random.default_rng(seed).uniform(-3, 3, 2 * m + 1)
+    if with_ties:
+        w[1::2][: m // 2 + 1] = w[0:-1:2][: m // 2 + 1]     # tied pairs: the centre coordinate
+    fm = HypercubeFeatures(m)
+    host = fm.maximize(w).actions
+    np.testing.assert_array_equal(np.asarray(fm.maximize_actions(jnp.asarray(w), jnp)), host)
+    env = LinearEnv(make(m=m, H=2, K=smallest_budget(1.0, m, 0.5) * 4))
+    assert env.maximizes_in_program               # no host callback in the agents' programs
+    np.testing.assert_array_equal(np.asarray(env.maximize(jnp.asarray(w))), host)
+    if with_ties:
+        assert np.all(host[WAIT, : m // 2 + 1] == 0.0)
+
+
 def test_planner_values_and_actions_have_the_closed_form():
     for m, H, K in ((1, 2, 500), (3, 6, 4000), (8, 12, 40000)):
         mdp = make(m, H, K)

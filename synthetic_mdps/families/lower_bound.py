@@ -194,10 +194,17 @@ class HypercubeFeatures(FeatureMap):
         w = np.asarray(w)
         return w[0:-1:2] - w[1::2]
 
+    def maximize_actions(self, w, xp=np):
+        """The closed-form argmax (S, m), array-generic so that it runs inside an agent's
+        compiled program (``LinearEnv.maximize``): the vertex sign(w_2i - w_2i+1) while
+        waiting (0 where the two are equal), the centre in the goal (Q is constant there)."""
+        w = xp.asarray(w)
+        vertex = xp.sign(w[0:-1:2] - w[1::2])
+        return xp.stack([vertex, xp.zeros_like(vertex)])
+
     def maximize(self, w, states=None):
         states = np.arange(self.n_states) if states is None else np.asarray(states)
-        vertex = np.sign(self.slopes(w))
-        actions = np.where((states == WAIT)[:, None], vertex[None, :], 0.0)
+        actions = self.maximize_actions(w)[states]
         values = self.q_value(states, actions, w)
         return ActionMaximum(actions, values, rounding_error(values, np.abs(w).max()))
 
