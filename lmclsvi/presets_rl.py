@@ -123,8 +123,40 @@ _TRAP_AGENTS = """
 """
 
 
+# The d study with headroom on lower-bound (its docstring): gap scale c = 5, so that each sign
+# carries 4 c^2 = 100 nats over the budget and a good learner ends far below the non-learning
+# regret (benchmarks/lower_bound_headroom.py: exact-posterior TS at 0.16-0.24 and Algorithm 3 at
+# 0.23-0.26 of the exact always-centre regret for d in {5, 9, 17}; at c = 3.54, the largest c
+# with d = 33 inside a 64,000-episode budget, they end at 0.27-0.35). c, delta = 1/H and H = 5
+# are fixed across the study; the family then needs K >= 4 c^2 m^2 H = 500 m^2, i.e. 32,000
+# episodes at d = 17 and 128,000 at d = 33. beta = 4 / H = 1 / (2 s^2), s^2 the targets'
+# variance at the optimum, for both Thompson agents, so that their ratio measures only what
+# Algorithm 3 approximates (J = 20 Langevin steps for the exact posterior, gradient ascent for
+# the vertex argmax).
+LOWER_BOUND_GAP_SCALE = 5.0
+LOWER_BOUND_HORIZON = 5
+_D_AGENTS = """
+  { agent = "lmc-lsvi", lmc_steps = 20, ascent_steps = 2, inverse_temperature = 0.8, label = "Alg. 3 (J = 20, beta = 0.8)" },
+  { agent = "lmc-lsvi-exact", lmc_sampler = "posterior", inverse_temperature = 0.8, label = "exact-posterior TS (beta = 0.8)" },
+  { agent = "eps-greedy", ascent_steps = 2, label = "eps-greedy (0.1)" },
+"""
+
+
+def d_headroom_studies(budgets, dims, instances: int, gap_scale: float = LOWER_BOUND_GAP_SCALE,
+                       horizon: int = LOWER_BOUND_HORIZON) -> str:
+    """The "d-headroom" studies: one per budget K (the family scaled for it), d over ``dims``."""
+    return "".join(f"""
+[[study]]            # the exponent in d with headroom, K = {K}
+name = "d-headroom"
+episodes = {K}
+mdp_seed = {{ range = [0, {instances}] }}
+mdp = [{{ family = "lower-bound", feature_dim = {list(dims)}, horizon = {horizon}, budget_episodes = {K}, gap_scale = {gap_scale!r} }}]
+agents = [{_D_AGENTS}]
+""" for K in budgets)
+
+
 def _assumptions(name: str, description: str, seeds: int, episodes: int, instances: int,
-                 trap_episodes: int, theory: bool) -> str:
+                 trap_episodes: int, theory: bool, d_part: str) -> str:
     theory_part = theory_study(TESTBED_RL_MDP, None, '["sqrt", "literal", "proof"]') if theory else ""
     return sweep_header(name, description, seeds, episodes, instances) + f"""
 [[study]]            # t* and the start rule against Prop. C.3's t* and the certified argmax
@@ -137,12 +169,16 @@ name = "trap"
 episodes = {trap_episodes}
 mdp = [{{ {TRAP_MDP} }}]
 agents = [{_TRAP_AGENTS}]
-""" + theory_part
+""" + theory_part + d_part
 
 
 ASSUMPTIONS = _assumptions(
     "assumptions", "what Theorem C.10's assumptions buy on the RL test bed: t* against Prop. "
     "C.3's value and the start rule, K = 64,000; PL against a trap (far-trap), K = 8000; "
-    "theory mode under each reading of beta_K, K = 64,000", 4, 64000, 8, 8000, True)
+    "theory mode under each reading of beta_K, K = 64,000; the d-exponent with headroom on "
+    "lower-bound (c = 5), K = 32,000 and 64,000", 4, 64000, 8, 8000, True,
+    d_headroom_studies((32000, 64000), (5, 9, 17), 16))
+# The smoke's d part runs at c = 1 (K >= 20 m^2 H), its shape only: c = 5 needs K >= 8000 at d = 9.
 ASSUMPTIONS_SMOKE = _assumptions("assumptions-smoke", "the assumption study's shape in minutes",
-                                 2, 500, 2, 300, False)
+                                 2, 500, 2, 300, False,
+                                 d_headroom_studies((400,), (5, 9), 2, gap_scale=1.0))
