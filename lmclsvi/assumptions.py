@@ -15,6 +15,12 @@ the t* study, the trap study and theory mode (``presets_rl`` explains the studie
   final regret to the certified argmax's.
 * ``smallest_rate_t_star``: the smallest t* (per start rule) whose curve-exponent CI
   contains 0.5.
+* ``d_headroom``: per budget K and agent on ``lower-bound``, the final regret and its ratio to
+  the exact always-centre regret (``lower_bound.regret_bounds``) at each d, and the d-exponents
+  of both (log-log slope over d, hierarchical CI: every d's instances, then their seeds,
+  resampled independently). ``d_headroom_alg3_over_exact_ts``: per K, Algorithm 3's final
+  regret over exact-posterior TS's at each d and its d-exponent (the two agents' instances
+  resampled together: they ran on the same instances).
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ from collections import defaultdict
 import numpy as np
 
 from .analysis import group_runs, group_settings, setting_report
-from .exponents import hierarchical_bootstrap
+from .exponents import N_BOOTSTRAP, hierarchical_bootstrap, hierarchical_replicates, loglog_slope
 from lab.cli import run_program
 from lab.validation import InputError
 
@@ -157,20 +163,121 @@ def trap_ratios(rows: list[dict], reference: str = "certified") -> dict:
     return out
 
 
+def exponent_in_d(dims, values, statistic=lambda mean: mean[0]) -> tuple[float, tuple]:
+    """Log-log slope over ``dims`` of ``statistic`` of each d's instance-mean, with a 95%
+    percentile CI from ``N_BOOTSTRAP`` hierarchical replicates (each d's instances, then their
+    seeds, drawn independently, one generator in d order).
+
+    values: per d, (instances, seeds, P). statistic: (P,) -> float, e.g. the final regret
+    (P = 1) or the ratio of two agents' (P = 2: ``mean[0] / mean[1]``)."""
+    xs = np.asarray(dims, dtype=float)
+    slope = loglog_slope(xs, np.array([statistic(v.mean(axis=(0, 1))) for v in values]))
+    rng = np.random.default_rng(0)
+    reps = np.stack([[statistic(r) for r in hierarchical_replicates(v, N_BOOTSTRAP, rng)]
+                     for v in values], axis=1)                                   # (n, len(dims))
+    boot = np.array([loglog_slope(xs, y) for y in reps])
+    boot = boot[np.isfinite(boot)]
+    return float(slope), (float(np.quantile(boot, 0.025)), float(np.quantile(boot, 0.975)))
+
+
+def _finals(store: Store, sweep: str, label: str) -> dict[tuple[int, int], dict]:
+    """(K, d) -> the instance seeds, their exact always-centre regrets and the final regret
+    (instances, seeds, 1) of ``label``'s runs (regret only: the diagnostics are not read)."""
+    import synthetic_mdps as sm
+    from synthetic_mdps.families.lower_bound import regret_bounds
+
+    by: dict[tuple[int, int], dict[int, list]] = defaultdict(lambda: defaultdict(list))
+    params = {}
+    for r in store.runs(sweep, diagnostics=False, label=label):
+        by[(r.n_episodes, r.feature_dim)][r.mdp_params["seed"]].append((r.seed, r.regret.sum()))
+        params[(r.n_episodes, r.feature_dim, r.mdp_params["seed"])] = r.mdp_params
+    out = {}
+    for (K, d), per_seed in sorted(by.items()):
+        seeds = sorted(per_seed)
+        finals = np.array([[v for _, v in sorted(per_seed[s])] for s in seeds])[..., None]
+        centre = np.array([regret_bounds(sm.make("lower-bound", **params[(K, d, s)])).centre
+                           for s in seeds])
+        first = params[(K, d, seeds[0])]
+        out[(K, d)] = {"mdp_seeds": seeds, "finals": finals, "centre": centre,
+                       "gap_scale": first["gap_scale"], "H": first["horizon"]}
+    return out
+
+
+def d_headroom_rows(store: Store, sweep: str, study: str = "d-headroom") -> tuple[list, list]:
+    """Per (K, agent): the final regret and its ratio to the exact always-centre regret at each
+    d, and both d-exponents; per K, Algorithm 3 over exact-posterior TS (module docstring)."""
+    labels = sorted({row[1] for row in store.summary() if row[0] == sweep
+                     and str(row[1]).startswith(study + ":")})
+    data = {label: _finals(store, sweep, label) for label in labels}
+    agents = {label: store.runs(sweep, diagnostics=False, label=label)[0].agent
+              for label in labels}
+    rows, relative = [], []
+    for K in sorted({K for per in data.values() for K, _ in per}):
+        for label in labels:
+            cells = sorted((d, c) for (k, d), c in data[label].items() if k == K)
+            dims = [d for d, _ in cells]
+            per_d = []
+            for d, c in cells:
+                final, final_ci = hierarchical_bootstrap(c["finals"], lambda m: m[0])
+                ratio, ratio_ci = hierarchical_bootstrap(c["finals"] / c["centre"][:, None, None],
+                                                         lambda m: m[0])
+                per_d.append({"d": d, "final_regret": final, "final_regret_ci": final_ci,
+                              "centre_regret": float(c["centre"].mean()),
+                              "ratio_to_centre": ratio, "ratio_to_centre_ci": ratio_ci,
+                              "instances": len(c["mdp_seeds"]),
+                              "seeds_per_instance": c["finals"].shape[1]})
+            row = {"K": K, "label": label, "agent": agents[label],
+                   "gap_scale": cells[0][1]["gap_scale"], "H": cells[0][1]["H"], "per_d": per_d}
+            if len(dims) >= 2:
+                finals = [c["finals"] for _, c in cells]
+                ratios = [c["finals"] / c["centre"][:, None, None] for _, c in cells]
+                e, ci = exponent_in_d(dims, finals)
+                er, er_ci = exponent_in_d(dims, ratios)
+                centre = loglog_slope(np.array(dims, float),
+                                      np.array([c["centre"].mean() for _, c in cells]))
+                row.update(exponent_d=e, exponent_d_ci=ci, exponent_d_ci_halfwidth=(ci[1] - ci[0]) / 2,
+                           exponent_d_ratio_to_centre=er, exponent_d_ratio_to_centre_ci=er_ci,
+                           centre_exponent_d=float(centre))
+            rows.append(row)
+        alg3 = [lb for lb in labels if agents[lb] == "lmc-lsvi"]
+        exact = [lb for lb in labels if agents[lb] == "lmc-lsvi-exact"]
+        for a, b in ((a, b) for a in alg3 for b in exact):
+            dims = sorted(d for (k, d) in data[a] if k == K and (k, d) in data[b])
+            pairs = []
+            for d in dims:
+                ca, cb = data[a][(K, d)], data[b][(K, d)]
+                if ca["mdp_seeds"] != cb["mdp_seeds"]:
+                    raise InputError(f"{a} and {b} ran on different instances at d = {d}, K = {K}")
+                pairs.append(np.concatenate([ca["finals"], cb["finals"]], axis=-1))
+            per_d = []
+            for d, v in zip(dims, pairs):
+                ratio, ci = hierarchical_bootstrap(v, lambda m: m[0] / m[1])
+                per_d.append({"d": d, "ratio": ratio, "ratio_ci": ci})
+            entry = {"K": K, "learner": a, "reference": b, "per_d": per_d}
+            if len(dims) >= 2:
+                e, ci = exponent_in_d(dims, pairs, lambda m: m[0] / m[1])
+                entry.update(exponent_d=e, exponent_d_ci=ci)
+            relative.append(entry)
+    return rows, relative
+
+
 def report(store: Store, sweep: str = "assumptions", curves: list | None = None) -> dict:
-    """The three studies' tables; ``curves``, a list, receives their curves' rows."""
+    """The four studies' tables; ``curves``, a list, receives the T studies' curves' rows."""
     tstar = study_rows(store, sweep, "tstar", curves)
     trap = study_rows(store, sweep, "trap", curves)
     theory = study_rows(store, sweep, "T-theory", curves)
+    d_rows, d_relative = d_headroom_rows(store, sweep)
     return {"sweep": sweep, "tstar": tstar, "tstar_rate": smallest_rate_t_star(tstar),
-            "trap": trap, "trap_ratio_to_certified": trap_ratios(trap), "theory": theory}
+            "trap": trap, "trap_ratio_to_certified": trap_ratios(trap), "theory": theory,
+            "d_headroom": d_rows, "d_headroom_alg3_over_exact_ts": d_relative}
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m lmclsvi.assumptions",
         description="Tables of the assumption study (t* and the start rule, PL against a trap, "
-                    "theory mode) from a store of the 'assumptions' preset.")
+                    "theory mode, the d-exponent with headroom) from a store of the "
+                    "'assumptions' preset.")
     parser.add_argument("--store", default="results/assumptions.sqlite")
     parser.add_argument("--sweep", default="assumptions")
     parser.add_argument("--json", metavar="PATH", help="write the tables as JSON here")
@@ -199,6 +306,17 @@ def _run(args, extra) -> int:
             print(f"{r['label']:<60} final {r['final_regret']:9.1f}  exponent "
                   f"{r['exponent_T_curve']:.2f} [{r['exponent_T_curve_ci'][0]:.2f}, "
                   f"{r['exponent_T_curve_ci'][1]:.2f}]{gap}")
+    for r in rep["d_headroom"]:
+        ratios = " / ".join(f"{p['ratio_to_centre']:.2f}" for p in r["per_d"])
+        exponent = (f"exponent in d {r['exponent_d']:.2f} [{r['exponent_d_ci'][0]:.2f}, "
+                    f"{r['exponent_d_ci'][1]:.2f}], of the ratio "
+                    f"{r['exponent_d_ratio_to_centre']:.2f}" if "exponent_d" in r else "")
+        print(f"{r['label']:<52} K={r['K']:<6} ratio to centre {ratios}  {exponent}")
+    for r in rep["d_headroom_alg3_over_exact_ts"]:
+        ratios = " / ".join(f"{p['ratio']:.2f}" for p in r["per_d"])
+        exponent = (f", exponent in d {r['exponent_d']:.2f} [{r['exponent_d_ci'][0]:.2f}, "
+                    f"{r['exponent_d_ci'][1]:.2f}]" if "exponent_d" in r else "")
+        print(f"Alg. 3 / exact TS, K={r['K']}: {ratios}{exponent}")
     return 0
 
 

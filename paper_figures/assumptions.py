@@ -9,7 +9,9 @@
   the box centre, beside the certified argmax;
 * ``assumptions_trap``: cumulative regret on far-trap of the gradient agents and the certified
   ones (instance mean, band: min-max over instances);
-* ``assumptions_theory``: theory mode under each reading of beta_K (when the study is stored).
+* ``assumptions_theory``: theory mode under each reading of beta_K (when the study is stored);
+* ``assumptions_d``: on lower-bound with headroom, each agent's final regret over the exact
+  always-centre regret against d at both budgets, and Algorithm 3's over exact-posterior TS's.
 
 Every figure's title gives its instances, seeds per instance and K; legends sit outside the data.
 """
@@ -107,6 +109,62 @@ def curves_figure(rows: list[dict], curves: dict, out: Path, name: str, title: s
     return paths
 
 
+def d_figure(rows: list[dict], relative: list[dict], out: Path) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.4), gridspec_kw={"width_ratios": [3, 2]})
+    budgets = sorted({r["K"] for r in rows})
+    colours = dict(zip(sorted({r["agent"] for r in rows}), ("tab:green", "tab:blue", "tab:red")))
+    dash = {K: ("--" if i < len(budgets) - 1 else "-") for i, K in enumerate(budgets)}
+    for r in rows:
+        d = np.array([p["d"] for p in r["per_d"]])
+        v = np.array([p["ratio_to_centre"] for p in r["per_d"]])
+        ci = np.array([p["ratio_to_centre_ci"] for p in r["per_d"]])
+        exponent = (f", ratio exponent {r['exponent_d_ratio_to_centre']:.2f}"
+                    if "exponent_d_ratio_to_centre" in r else "")
+        ax.errorbar(d * (1.02 if dash[r["K"]] == "-" else 0.98), v,
+                    yerr=[v - ci[:, 0], ci[:, 1] - v], capsize=3, ls=dash[r["K"]], marker="o",
+                    color=colours[r["agent"]], label=f"{r['label'].split(':', 1)[1]}, "
+                                                      f"K = {r['K']:,}{exponent}")
+    ax.axhline(0.3, color="0.5", ls=":", lw=1)
+    ax.set_xscale("log")
+    ticks = sorted({p["d"] for r in rows for p in r["per_d"]})
+    ax.set_xticks(ticks, [str(t) for t in ticks])
+    ax.minorticks_off()
+    ax.set_xlabel("feature dimension d")
+    ax.set_ylabel("final regret / exact always-centre regret")
+    ax.set_title("flat: the lower bound's d^1; rising like d^0.5: the theorem's d^1.5",
+                 fontsize=9)
+    for r in relative:
+        d = np.array([p["d"] for p in r["per_d"]])
+        v = np.array([p["ratio"] for p in r["per_d"]])
+        ci = np.array([p["ratio_ci"] for p in r["per_d"]])
+        exponent = f", exponent {r['exponent_d']:.2f}" if "exponent_d" in r else ""
+        bx.errorbar(d, v, yerr=[v - ci[:, 0], ci[:, 1] - v], capsize=3, marker="o", color="k",
+                    ls=dash[r["K"]], label=f"K = {r['K']:,}{exponent}")
+    bx.axhline(1.0, color="0.5", ls=":", lw=1)
+    bx.set_xscale("log")
+    bx.set_xticks(ticks, [str(t) for t in ticks])
+    bx.minorticks_off()
+    bx.set_xlabel("feature dimension d")
+    bx.set_ylabel("Alg. 3 final regret / exact-posterior TS's")
+    bx.set_title("what Algorithm 3's approximations cost, against d", fontsize=9)
+    cell = rows[0]["per_d"][0]
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = bx.get_legend_handles_labels()
+    fig.legend(h1 + h2, l1 + [f"Alg. 3 / exact TS, {x}" for x in l2], loc="lower center",
+               ncol=3, frameon=False, fontsize=8)
+    fig.suptitle(f"d with headroom on lower-bound (c = {rows[0]['gap_scale']:g}, H = "
+                 f"{rows[0]['H']}): {cell['instances']} instances x "
+                 f"{cell['seeds_per_instance']} seeds, K = "
+                 f"{' and '.join(f'{K:,}' for K in budgets)}; bars: hierarchical 95% CIs",
+                 fontsize=11)
+    fig.tight_layout(rect=(0, 0.17, 1, 0.95))
+    paths = save(fig, out, "assumptions_d")
+    plt.close(fig)
+    return paths
+
+
 def read_curves(path: Path) -> dict[str, list[dict]]:
     out: dict[str, list[dict]] = defaultdict(list)
     with open(path, newline="") as f:
@@ -129,6 +187,8 @@ def draw(report_path: Path, curves_path: Path, out: Path) -> list[Path]:
     if rep["theory"]:
         written += curves_figure(rep["theory"], curves, out, "assumptions_theory",
                                  "theory mode on the RL test bed, per reading of beta_K")
+    if rep.get("d_headroom"):
+        written += d_figure(rep["d_headroom"], rep["d_headroom_alg3_over_exact_ts"], out)
     return written
 
 
