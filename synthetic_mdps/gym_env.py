@@ -27,9 +27,13 @@ The environment is the MDP exactly (DESIGN.md "Theory side"):
   ``MultiDiscrete([H + 1, S])``, for agents that only see observations.
 * action: ``Box(-1, 1, (m,), float64)``. Actions outside the box are refused (ValueError): the
   features, hence rewards and transitions, are only defined on it (clip in the agent).
-* reward ``r_h(x, a) = phi(x, a)^T theta_h``, deterministic, in [0, 1];
+* reward ``r_h(x, a) = phi(x, a)^T theta_h`` in [0, 1], observed through the MDP's
+  ``reward_noise`` (``synthetic_mdps.noise``; a family parameter here too): the mean itself for
+  "none" (the default), 1 with probability r else 0 for "bernoulli", r + N(0, SIGMA^2) for
+  "gaussian:SIGMA";
 * next state ``x' ~ P_h(. | x, a) = phi(x, a)^T mu_h``, drawn from the env's ``np_random``
-  (seeded the Gymnasium way by ``reset(seed=...)``: same seed, same trajectories);
+  (seeded the Gymnasium way by ``reset(seed=...)``: same seed, same trajectories); the reward
+  noise is drawn from it after the next state, so "none" draws nothing more;
 * every episode starts in ``mdp.initial_state``, never terminates, and is truncated after H
   steps (``truncated=True`` at the H-th step; stepping again without ``reset`` is an error).
 
@@ -110,10 +114,21 @@ class LinearMDPEnv(gym.Env):
         p_next = self.mdp.transition(h, xs, a)                               # phi^T mu_h: (S,)
         # Renormalised: it sums to 1 up to rounding, and choice() checks that strictly.
         self._x = int(self.np_random.choice(self.mdp.n_states, p=p_next / p_next.sum()))
+        reward = self._observed(reward)
         truncated = h + 1 == self.mdp.horizon
         self._h = None if truncated else h + 1
         info = {"h": h + 1}
         return self._obs(), reward, False, truncated, info
+
+
+    def _observed(self, reward: float) -> float:
+        """The reward the agent sees: the mean through the MDP's ``reward_noise``."""
+        noise = self.mdp.reward_noise
+        if noise.kind == "bernoulli":
+            return float(self.np_random.random() < reward)
+        if noise.kind == "gaussian":
+            return reward + noise.sigma * float(self.np_random.standard_normal())
+        return reward
 
 
 def _family_names() -> tuple[str, ...]:

@@ -74,6 +74,46 @@ def test_same_seed_same_trajectories_and_another_seed_differs():
     assert trajectories(7) != trajectories(8)
 
 
+def _rewards_and_states(noise, n_episodes=2000):
+    env = gym.make("synthetic_mdps/pl-bump-v0", reward_noise=noise, **small("pl-bump"))
+    mdp, a = env.unwrapped.mdp, np.array([0.3])
+    rewards, means, states = [], [], []
+    obs, info = env.reset(seed=5)
+    for i in range(n_episodes):
+        if i:
+            obs, info = env.reset()
+        for h in range(mdp.horizon):
+            means.append(float(mdp.rewards(h, np.array(obs), a)))
+            obs, r, _, _, _ = env.step(a)
+            rewards.append(r)
+            states.append(int(obs))
+    return np.array(rewards), np.array(means), states
+
+
+def test_observed_rewards_carry_the_mdps_noise_with_the_mean_reward():
+    plain, means, _ = _rewards_and_states("none")
+    np.testing.assert_array_equal(plain, means)                      # "none": the mean itself
+    coin, coin_means, _ = _rewards_and_states("bernoulli")
+    assert set(np.unique(coin)) == {0.0, 1.0}
+    se = np.sqrt(np.sum(coin_means * (1 - coin_means))) / len(coin)
+    assert abs(coin.mean() - coin_means.mean()) < 4 * se               # unbiased, 99.99% CI
+    assert abs(coin.mean() - coin_means.mean() - 0.05) > 4 * se         # a biased coin is not
+    wide, wide_means, _ = _rewards_and_states("gaussian:2.0", 500)
+    assert abs(np.std(wide - wide_means) - 2.0) < 0.1
+    # the noise is drawn after the next state, so the first transition of an episode seeded
+    # alike is the same with and without noise (later ones are not: the stream has moved on)
+    def first_states(noise):
+        env = gym.make("synthetic_mdps/pl-bump-v0", reward_noise=noise, **small("pl-bump"))
+        out = []
+        for seed in range(40):
+            env.reset(seed=seed)
+            out.append([int(env.step(np.array([0.3]))[0]) for _ in range(3)])
+        return np.array(out)
+    with_none, with_coin = first_states("none"), first_states("bernoulli")
+    np.testing.assert_array_equal(with_none[:, 0], with_coin[:, 0])
+    assert np.any(with_none[:, 1:] != with_coin[:, 1:])
+
+
 def test_the_module_id_form_imports_the_registration():
     env = gym.make("synthetic_mdps.gym_env:synthetic_mdps/chain-v0", n_states=4, horizon=3)
     assert env.unwrapped.mdp.family == "chain"
