@@ -27,6 +27,16 @@ Two tasks where exploration decides the outcome (the ``exploration`` study):
   0.05; allowed (0, 0.2]), 0 otherwise, and no control cost. The target is drawn in a disk of
   radius 0.2 around the base each episode, so the agent must learn to reach from the reward of
   the few steps a random arm spends near it.
+
+One task where the regret is known exactly (``physics = "synthetic"``):
+
+* ``LinearMDPTestbed-v0``: the theory side's RL test bed (``lmclsvi.presets_rl``: pl-rotated,
+  instance 0, H = 5, S = 11, m = 1) through its Gymnasium id, with its Bernoulli rewards. The
+  agent observes the step and the state one-hot, ``(H + 1) + S`` floats; the episode's end
+  (after H steps) is a termination, not a truncation, since the step is observed and nothing
+  follows. ``Env.exact_return`` gives the exact expected return of a deterministic policy
+  (``synthetic_mdps.policy_values``), so evaluations score a policy by its exact regret
+  ``Env.optimal_return - Env.exact_return`` instead of by sampled episodes.
 """
 from __future__ import annotations
 
@@ -62,8 +72,9 @@ class EnvSpec(NamedTuple):
     Attributes:
       gym_id: Gymnasium id passed to ``gymnasium.make``.
       kwargs: keyword arguments of the constructor.
-      physics: "mujoco" (state saved through ``mj_getState``) or "classic" (a classic-control
-        environment whose whole state is the array ``unwrapped.state``).
+      physics: "mujoco" (state saved through ``mj_getState``), "classic" (a classic-control
+        environment whose whole state is the array ``unwrapped.state``) or "synthetic" (a
+        ``synthetic_mdps`` linear MDP: its state is the step and the state index).
       sparse: None, or the ``Sparse`` reward that replaces the environment's own.
     """
 
@@ -95,6 +106,12 @@ ENVS: dict[str, EnvSpec] = {
     # Reacher's info["reward_dist"] is minus the fingertip-target distance.
     "SparseReacher-v5": EnvSpec("Reacher-v5", {}, sparse=Sparse(
         0.05, 0.2, lambda info: -float(info["reward_dist"]))),
+    # The theory side's RL test bed (module docstring).
+    # The module-id form: Gymnasium imports synthetic_mdps.gym_env (which registers the ids),
+    # so the deep side reaches the theory side's MDPs through Gymnasium only.
+    "LinearMDPTestbed-v0": EnvSpec("synthetic_mdps.gym_env:synthetic_mdps/pl-rotated-v0",
+                                   {"mdp_seed": 0, "reward_noise": "bernoulli",
+                                    "observe_step": True}, physics="synthetic"),
 }
 
 
@@ -174,9 +191,15 @@ class Env:
         space = self._env.action_space
         self._low = np.asarray(space.low, dtype=np.float64)
         self._high = np.asarray(space.high, dtype=np.float64)
-        self.obs_dim = int(np.prod(self._env.observation_space.shape))
         self.act_dim = int(np.prod(space.shape))
-        self.max_episode_steps = int(self._env.spec.max_episode_steps)
+        if spec.physics == "synthetic":
+            self.mdp = self._env.unwrapped.mdp
+            self.obs_dim = self.mdp.horizon + 1 + self.mdp.n_states
+            self.max_episode_steps = self.mdp.horizon
+        else:
+            self.mdp = None
+            self.obs_dim = int(np.prod(self._env.observation_space.shape))
+            self.max_episode_steps = int(self._env.spec.max_episode_steps)
         if not isinstance(seed, np.random.SeedSequence):
             seed = np.random.SeedSequence(seed)
         self._seed_seq = seed
@@ -191,7 +214,21 @@ class Env:
             self._first_reset = False
         else:  # later resets continue the environment's own RNG stream
             obs, _ = self._env.reset()
-        return np.asarray(obs, dtype=np.float32)
+        return self._observation(obs)
+
+    def _observation(self, obs) -> np.ndarray:
+        """float32 (obs_dim,): the env's own, or a synthetic MDP's (h, x) one-hot."""
+        if self._spec.physics != "synthetic":
+            return np.asarray(obs, dtype=np.float32)
+        return self.encode(int(obs[0]), int(obs[1]))
+
+    def encode(self, h: int, x: int) -> np.ndarray:
+        """A synthetic MDP's observation of state ``x`` at step ``h`` (0-based; H after the
+        last step): one-hot h (H + 1) then one-hot x (S), float32."""
+        out = np.zeros(self.obs_dim, dtype=np.float32)
+        out[h] = 1.0
+        out[self.mdp.horizon + 1 + x] = 1.0
+        return out
 
     def step(self, action) -> tuple[np.ndarray, float, bool, bool]:
         """Apply an action in ``[-1, 1]^m``.
@@ -205,7 +242,25 @@ class Env:
         obs, reward, terminated, truncated, info = self._env.step(a)
         if self._spec.sparse is not None:
             reward = 1.0 if self._spec.sparse.distance(info) < self.threshold else 0.0
-        return np.asarray(obs, dtype=np.float32), float(reward), bool(terminated), bool(truncated)
+        if self._spec.physics == "synthetic":      # the step is observed: the end is terminal
+            terminated, truncated = terminated or truncated, False
+        return self._observation(obs), float(reward), bool(terminated), bool(truncated)
+
+    # -- exact evaluation (synthetic envs) -------------------------------------------------
+
+    def exact_return(self, act: Callable[[np.ndarray], np.ndarray]) -> float:
+        """V^pi_1(x_1), exactly, of the deterministic Markov policy pi(h, x) = act(obs), obs the
+        encoded (h, x) (actions clipped to the box, as ``step`` does); synthetic envs only."""
+        mdp = self.mdp
+        table = np.array([[np.clip(np.asarray(act(self.encode(h, x)), dtype=np.float64)
+                                   .reshape(mdp.action_dim), -1.0, 1.0)
+                           for x in range(mdp.n_states)] for h in range(mdp.horizon)])
+        return self._env.unwrapped.policy_return(table)
+
+    @property
+    def optimal_return(self) -> float:
+        """V*_1(x_1) of a synthetic env's MDP (its certified planner)."""
+        return self._env.unwrapped.optimal_return()
 
     # -- exact save / restore --------------------------------------------------------------
 
@@ -215,7 +270,10 @@ class Env:
 
     def get_state(self) -> dict[str, Any]:
         """Everything that determines the future of this environment (picklable)."""
-        if self._spec.physics == "classic":
+        if self._spec.physics == "synthetic":
+            base = self._env.unwrapped
+            phys = np.array([-1 if base._h is None else base._h, base._x])
+        elif self._spec.physics == "classic":
             state = self._env.unwrapped.state
             phys = None if state is None else np.array(state, copy=True)
         else:
@@ -225,9 +283,10 @@ class Env:
             spec = mujoco.mjtState.mjSTATE_INTEGRATION  # physics + warm start: exact
             phys = np.empty(mujoco.mj_stateSize(model, spec), dtype=np.float64)
             mujoco.mj_getState(model, data, phys, spec)
+        synthetic = self._spec.physics == "synthetic"
         return {
             "physics": phys,
-            "elapsed_steps": self._time_limit()._elapsed_steps,
+            "elapsed_steps": None if synthetic else self._time_limit()._elapsed_steps,
             "np_random": copy.deepcopy(self._env.unwrapped.np_random.bit_generator.state),
             "first_reset": self._first_reset,
             "power": self.power,
@@ -237,7 +296,10 @@ class Env:
         """Restore a ``get_state`` snapshot (the same environment name)."""
         if self._first_reset:  # gymnasium refuses to step before the first reset
             self._env.reset(seed=0)
-        if self._spec.physics == "classic":
+        if self._spec.physics == "synthetic":
+            h, x = (int(v) for v in state["physics"])
+            self._env.unwrapped._h, self._env.unwrapped._x = (None if h < 0 else h), x
+        elif self._spec.physics == "classic":
             phys = state["physics"]
             self._env.unwrapped.state = None if phys is None else np.array(phys, copy=True)
         else:
@@ -250,7 +312,8 @@ class Env:
             # the next mj_step recomputes them anyway, this makes observations read now
             # consistent.
             mujoco.mj_forward(model, data)
-        self._time_limit()._elapsed_steps = state["elapsed_steps"]
+        if self._spec.physics != "synthetic":
+            self._time_limit()._elapsed_steps = state["elapsed_steps"]
         self._env.unwrapped.np_random.bit_generator.state = copy.deepcopy(state["np_random"])
         self._first_reset = state["first_reset"]
         if self._spec.gym_id == "MountainCarContinuous-v0":  # the engine power is state too

@@ -373,13 +373,53 @@ power = 0.0022
 {_arm_entries()}
 """
 
+# The theory side's RL test bed as a deep task (pets.envs "LinearMDPTestbed-v0": pl-rotated
+# instance 0, Bernoulli rewards, 5-step episodes): SAC, the OU positive control and PETS-SAC
+# (Adam) at the exploration arms' settings (pets.calibration.ARMS, 64x64), 10 seeds, 10k steps
+# (2000 episodes). Every evaluation scores the deterministic policy by its exact regret
+# (pets.loop.evaluate), which paper_figures.testbed_deep draws beside Algorithm 3's exact
+# regret on the same instance and episodes.
+_TESTBED_ARMS = ("SAC", "SAC + OU (0.15, 0.3)", "PETS-SAC (Adam)")
+
+
+def _testbed_deep(name: str, description: str, seeds: int, steps: int, every: int,
+                  hidden: str) -> str:
+    from .calibration import ARMS
+    skip = tuple(label for label, _ in ARMS if label not in _TESTBED_ARMS)
+    return f"""
+name = "{name}"
+description = "{description}"
+seeds = {seeds}
+env = "LinearMDPTestbed-v0"
+steps = {steps}
+learning_starts = 500
+hidden = {hidden}
+eval_every = {every}
+eval_episodes = 1
+checkpoint_every = {every * 4}
+
+[[study]]
+name = "testbed"
+{_arm_entries(skip)}
+"""
+
+
+TESTBED_DEEP = _testbed_deep(
+    "testbed-deep", "The RL test bed (pl-rotated, Bernoulli rewards) as a deep task: SAC, SAC + "
+    "OU, PETS-SAC (Adam), 64x64, 10k steps = 2000 episodes, 10 seeds, scored by exact regret",
+    10, 10000, 500, "[64, 64]")
+TESTBED_DEEP_SMOKE = _testbed_deep(
+    "testbed-deep-smoke", "testbed-deep smoke test: 1 seed, 800 steps, 32x32", 1, 800, 200,
+    "[32, 32]")
+
 PRESETS = {"fig1": FIG1, "fig2": FIG2, "fig3": FIG3, "fig5a": FIG5A, "fig5b": FIG5B,
            "fig6": FIG6, "fig1-reduced": FIG1_REDUCED, "fig2-reduced": FIG2_REDUCED,
            "fig3-reduced": FIG3_REDUCED, "fig5a-reduced": FIG5A_REDUCED,
            "fig5b-reduced": FIG5B_REDUCED, "fig6-reduced": FIG6_REDUCED,
            "exploration": EXPLORATION, "exploration-smoke": EXPLORATION_SMOKE,
            "exploration-power": EXPLORATION_POWER,
-           "exploration-power-smoke": EXPLORATION_POWER_SMOKE}
+           "exploration-power-smoke": EXPLORATION_POWER_SMOKE, "testbed-deep": TESTBED_DEEP,
+           "testbed-deep-smoke": TESTBED_DEEP_SMOKE}
 
 
 def preset(name: str) -> DeepSweep:

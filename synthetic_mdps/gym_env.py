@@ -121,6 +121,19 @@ class LinearMDPEnv(gym.Env):
         return self._obs(), reward, False, truncated, info
 
 
+    def policy_return(self, actions) -> float:
+        """V^pi_1(x_1), exactly, of the deterministic Markov policy ``actions`` (H, S, m)
+        (``policy_values``): what an agent library can score a policy by without importing
+        this package."""
+        from .planning import policy_values
+        return float(policy_values(self.mdp, np.asarray(actions, dtype=np.float64))
+                     [0, self.mdp.initial_state])
+
+    def optimal_return(self) -> float:
+        """V*_1(x_1), from the certified planner (``optimal_values``)."""
+        from .planning import optimal_values
+        return float(optimal_values(self.mdp).V[0, self.mdp.initial_state])
+
     def _observed(self, reward: float) -> float:
         """The reward the agent sees: the mean through the MDP's ``reward_noise``."""
         noise = self.mdp.reward_noise

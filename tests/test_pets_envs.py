@@ -56,13 +56,15 @@ def test_termination_is_not_truncation():
 
 
 @pytest.mark.parametrize("name", ["Hopper-v5", "InvertedDoublePendulum-v5",
-                                  "MountainCarContinuous-v0", "SparseReacher-v5"])
+                                  "MountainCarContinuous-v0", "SparseReacher-v5",
+                                  "LinearMDPTestbed-v0"])
 def test_restore_mid_episode_continues_bit_for_bit(name):
     rng = np.random.default_rng(0)
     env = Env(name, np.random.SeedSequence(1))
     env.reset()
-    for _ in range(25):
-        env.step(rng.uniform(-1, 1, env.act_dim))
+    for _ in range(23):                 # mid-episode on every env (the test bed's H is 5)
+        if env.step(rng.uniform(-1, 1, env.act_dim))[2]:
+            env.reset()
     snap = pickle.loads(pickle.dumps(env.get_state()))
     # Long enough to cross at least one reset (MountainCar's episodes are 999 steps).
     actions = rng.uniform(-1, 1, (250 if env.max_episode_steps < 999 else 1200, env.act_dim))
@@ -156,3 +158,63 @@ def test_sparse_threshold_out_of_range_is_one_line(bad):
         Env("SparseReacher-v5", 0, threshold=bad)
     with pytest.raises(ConfigError, match="applies only to the sparse-reward envs"):
         Env("Hopper-v5", 0, threshold=0.1)
+
+
+def test_the_test_bed_observes_step_and_state_one_hot_and_ends_in_a_termination():
+    env = Env("LinearMDPTestbed-v0", 0)
+    base = env._env.unwrapped
+    mdp = env.mdp
+    H, S = mdp.horizon, mdp.n_states
+    assert (env.obs_dim, env.act_dim, env.max_episode_steps) == (H + 1 + S, 1, H)
+    assert mdp.reward_noise.kind == "bernoulli" and mdp.family == "pl-rotated"
+    obs = env.reset()
+    flags = []
+    for h in range(H):
+        assert obs.sum() == 2 and obs[:H + 1].argmax() == h
+        assert obs[H + 1:].argmax() == base._x
+        obs, r, term, trunc = env.step(np.array([0.3]))
+        assert r in (0.0, 1.0)
+        flags.append((term, trunc))
+    assert flags == [(False, False)] * (H - 1) + [(True, False)]
+    assert obs[:H + 1].argmax() == H
+
+
+def test_exact_return_is_the_policys_value_and_monte_carlo_agrees():
+    import synthetic_mdps as sm
+    env = Env("LinearMDPTestbed-v0", np.random.SeedSequence(2))
+    mdp = env.mdp
+    H = mdp.horizon
+
+    def act(obs):                       # deterministic and Markov: reads (h, x) off the one-hot
+        h, x = int(obs[:H + 1].argmax()), int(obs[H + 1:].argmax())
+        return np.array([np.sin(1.3 * h + 0.7 * x)])
+    table = np.array([[[np.sin(1.3 * h + 0.7 * x)] for x in range(mdp.n_states)]
+                      for h in range(H)])
+    exact = env.exact_return(act)
+    assert exact == sm.policy_values(mdp, table)[0, mdp.initial_state]
+    assert env.optimal_return == pytest.approx(
+        sm.optimal_values(mdp).V[0, mdp.initial_state], abs=0)
+    assert exact < env.optimal_return
+    returns = []
+    for _ in range(3000):
+        obs, total, done = env.reset(), 0.0, False
+        while not done:
+            obs, r, done, _ = env.step(act(obs))
+            total += r
+        returns.append(total)
+    se = np.std(returns, ddof=1) / np.sqrt(len(returns))
+    assert abs(np.mean(returns) - exact) < 4 * se                       # 99.99% CI
+    reversed_steps = sm.policy_values(mdp, table[::-1])[0, mdp.initial_state]
+    assert abs(np.mean(returns) - reversed_steps) > 4 * se              # the control is caught
+
+
+def test_evaluation_on_the_test_bed_is_the_exact_return_of_the_mean_action():
+    from pets.loop.evaluate import evaluate
+
+    class Still:                        # a learner whose deterministic action is the centre
+        def mean_action(self, params, obs):
+            return np.zeros(1)
+    env = Env("LinearMDPTestbed-v0", 0)
+    out = evaluate(Still(), None, "LinearMDPTestbed-v0", np.random.SeedSequence(0), 10)
+    assert out == [env.exact_return(lambda o: np.zeros(1))]
+    assert env.optimal_return - out[0] > 0.25       # the always-centre policy's exact regret

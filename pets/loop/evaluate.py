@@ -2,6 +2,10 @@
 the end (the ``Evaluator`` hook), with the policy mean or, for a learner that plans, its plan
 from the mean.
 
+On a synthetic env (``pets.envs``: a linear MDP whose values are known) an evaluation is
+exact instead: one "return", the exact expected return of the deterministic policy
+(``Env.exact_return``), so that V* minus it is the policy's exact regret.
+
 The evaluation environment of the evaluation at step ``t`` is seeded from the run's
 evaluation SeedSequence child and ``t`` (``eval_seed``), so an evaluation consumes nothing
 from the training streams and the same step always sees the same episodes. A learner that
@@ -48,6 +52,14 @@ def evaluate(learner, actor_params, env_name: str, seq: np.random.SeedSequence,
 def _evaluate(learner, actor_params, env_name, seq, episodes: int, act=None,
               lengths=None, threshold=None, power=None) -> list[float]:
     env = Env(env_name, seq, threshold, power)
+    if env.mdp is not None:                     # exact: V^pi_1 of the deterministic policy
+        start = time.perf_counter()
+        value = env.exact_return(lambda o: learner.mean_action(actor_params, o) if act is None
+                                 else act(o))
+        if lengths is not None:
+            lengths.append((env.mdp.horizon * env.mdp.n_states, time.perf_counter() - start))
+        env.close()
+        return [value]
     returns = []
     for _ in range(episodes):
         start = time.perf_counter()
