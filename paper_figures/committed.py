@@ -10,7 +10,8 @@ command the figure, with its heading (env, steps, network size, seeds) taken fro
     python -m paper_figures.committed STEM ...   # some of them
 
 CSVs without a figure (``NO_FIGURE``: tables only) are skipped; action-diversity CSVs
-(``DIVERSITY``) are drawn by ``pets_action_diversity``.
+(``DIVERSITY``) are drawn by ``pets_action_diversity``, and the exact-regret ones
+(``EXACT_REGRET``: the RL test bed as a deep task) by ``testbed_deep``.
 """
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ RESULTS, FIGURES, SWEEPS = ROOT / "docs/results", ROOT / "docs/figures", ROOT / 
 # The ablations are a table of final returns (docs/deep-rl.md), not a figure.
 NO_FIGURE = {"mbpo_ip_ablations_InvertedPendulum-v5"}
 DIVERSITY = {"pomp_fig4_reduced_Hopper-v5"}
+EXACT_REGRET = {"testbed_deep"}
 # Figures of CSVs that no training run made (no sweep file), each with the command that
 # redraws it from its CSV.
 WITHOUT_RUNS = {"exploration_calibration": "python -m paper_figures.exploration_calibration"}
@@ -56,6 +58,10 @@ def redraw(stem: str) -> list[Path]:
     """Draw one committed figure; returns its paths (PNG, PDF)."""
     if stem in DIVERSITY:
         return _diversity(stem)
+    if stem in EXACT_REGRET:
+        from . import testbed_deep
+        table, context = testbed_deep.rows(RESULTS / f"{stem}.csv")
+        return testbed_deep.figure(table, context, FIGURES)
     from .train_sweep import draw_csv
 
     paths = []

@@ -1,9 +1,11 @@
 """The RL test bed as a deep task: the deep agents' exact regret beside Algorithm 3's.
 
-    python -m paper_figures.testbed_deep --store results/testbed-deep.sqlite \\
-        --csv docs/results/testbed_deep.csv --out docs/figures
+    python -m paper_figures.testbed_deep          # from the committed evaluations
+    python -m paper_figures.testbed_deep --store results/testbed-deep.sqlite   # or a store
 
-Reads the evaluations of train-sweep ``testbed-deep`` (``pets.sweep_presets``). On
+Reads the evaluations of train-sweep ``testbed-deep`` (``pets.sweep_presets``): from a store,
+or from their committed export, docs/results/testbed_deep.csv (``lmclsvi results export
+--train-sweep testbed-deep``; its runs are docs/results/sweeps/testbed_deep.toml's). On
 ``LinearMDPTestbed-v0`` an evaluation is the exact expected return V^pi_1 of the agent's
 deterministic policy (``pets.loop.evaluate``), so V*_1 - V^pi_1 is that policy's exact regret
 per episode; the evaluation at environment step t comes after t / H training episodes.
@@ -16,8 +18,9 @@ always-centre policy's exact regret is the line of no learning. The two are not 
 quantity for the deep agents (their deterministic policy, not their exploring one), which is
 why the deep agents' is the kinder reading.
 
-Writes the CSV (per curve and evaluation episode: mean over seeds, 95% percentile bootstrap CI
-over seeds, number of seeds) and testbed_deep.png/.pdf; prints the last evaluation's table.
+Writes docs/results/testbed_deep_regret.csv (per curve and evaluation episode: mean over seeds,
+95% percentile bootstrap CI over seeds, number of seeds) and testbed_deep.png/.pdf; prints the
+last evaluation's table. ``make figures-deep`` redraws it with the other deep figures.
 """
 
 from __future__ import annotations
@@ -47,12 +50,28 @@ def _mean_ci(samples: np.ndarray) -> tuple[float, float, float]:
     return float(np.mean(samples)), lo, hi
 
 
-def deep_regrets(store: str | Path, sweep: str = SWEEP) -> tuple[dict, object, int]:
+def read_evaluations(source: str | Path, sweep: str = SWEEP) -> list:
+    """The evaluations (``pets.sweep_results.EvalRow``) of ``sweep``, from a store or from a
+    CSV that ``lmclsvi results export --train-sweep`` wrote."""
+    from pets.sweep_results import EvalRow, evaluations
+
+    if str(source).endswith(".csv"):
+        with open(source, newline="") as f:
+            rows = [EvalRow(r["sweep"], r["study"], r["env"], r["label"], r["run_id"],
+                            int(r["seed"]), int(r["step"]), float(r["mean_return"]))
+                    for r in csv.DictReader(f)]
+        rows = [r for r in rows if r.sweep == sweep]
+        if not rows:
+            raise InputError(f"--evaluations: no evaluation of train-sweep {sweep!r} in {source}")
+        return rows
+    return evaluations(source, sweep)
+
+
+def deep_regrets(source: str | Path, sweep: str = SWEEP) -> tuple[dict, object, int]:
     """curve -> {episode: per-seed exact regrets (n,)}, the deep env, and H."""
     from pets.envs import Env
-    from pets.sweep_results import evaluations
 
-    rows = evaluations(store, sweep)
+    rows = read_evaluations(source, sweep)
     envs = {r.env for r in rows}
     if len(envs) != 1 or next(iter(envs)) != "LinearMDPTestbed-v0":
         raise InputError(f"--sweep: {sweep} must be on LinearMDPTestbed-v0 only, got "
@@ -81,11 +100,11 @@ def algorithm3_regret(env, n_episodes: int, n_seeds: int) -> np.ndarray:
     return np.asarray(res.regret)
 
 
-def rows(store: str | Path, sweep: str = SWEEP) -> tuple[list[dict], dict]:
+def rows(source: str | Path, sweep: str = SWEEP) -> tuple[list[dict], dict]:
     """The CSV's rows and the context (H, K, seeds, the always-centre regret)."""
     import synthetic_mdps as sm
 
-    deep, env, H = deep_regrets(store, sweep)
+    deep, env, H = deep_regrets(source, sweep)
     n_seeds = max(len(v) for d in deep.values() for v in d.values())
     K = max(e for d in deep.values() for e in d)
     alg3 = algorithm3_regret(env, K, n_seeds)
@@ -143,9 +162,12 @@ def figure(table: list[dict], context: dict, out: Path) -> list[Path]:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m paper_figures.testbed_deep",
                                      description=__doc__.split("\n\n")[0])
-    parser.add_argument("--store", default="results/testbed-deep.sqlite")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--evaluations", default="docs/results/testbed_deep.csv",
+                        help="the evaluations as exported (default: the committed ones)")
+    source.add_argument("--store", default=None, help="or read them from this store")
     parser.add_argument("--sweep", default=SWEEP)
-    parser.add_argument("--csv", default="docs/results/testbed_deep.csv")
+    parser.add_argument("--csv", default="docs/results/testbed_deep_regret.csv")
     parser.add_argument("--out", default="docs/figures")
     parser.set_defaults(run=_run)
     return parser
@@ -154,10 +176,11 @@ def _parser() -> argparse.ArgumentParser:
 def _run(args, extra) -> int:
     if extra:
         raise InputError(f"unrecognized arguments: {' '.join(extra)}")
-    if not Path(args.store).is_file():
-        raise InputError(f"--store: no such file {args.store} (train it with lmclsvi "
-                         f"train-sweep {SWEEP} --store {args.store})")
-    table, context = rows(args.store, args.sweep)
+    source, flag = (args.store, "--store") if args.store else (args.evaluations, "--evaluations")
+    if not Path(source).is_file():
+        raise InputError(f"{flag}: no such file {source} (train the runs with lmclsvi "
+                         f"train-sweep {SWEEP} --store S)")
+    table, context = rows(source, args.sweep)
     with open(args.csv, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(table[0]))
         writer.writeheader()

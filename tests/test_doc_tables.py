@@ -43,7 +43,7 @@ def test_every_deep_figure_has_its_csv_and_sweep_file():
 
     theory = {"chains", "exponents", "pl_vs_multimodal", "regret_per_episode", "regret_vs_T",
               "testbed_exponents", "testbed_regret", "testbed-rl_regret", "tstar_ablation",
-              "assumptions_theory", "assumptions_trap", "assumptions_tstar"}
+              "assumptions_theory", "assumptions_trap", "assumptions_tstar", "assumptions_d"}
     figures = {p.stem for p in (ROOT / "docs/figures").glob("*.png")} - theory - set(WITHOUT_RUNS)
     assert figures == set(stems()), sorted(figures ^ set(stems()))
     assert all((ROOT / "docs/results" / f"{stem}.csv").is_file() for stem in WITHOUT_RUNS)
