@@ -311,6 +311,12 @@ def _toml(value) -> str:
     return repr(value)
 
 
+def _all_arms_but(*keep: str) -> tuple[str, ...]:
+    """The labels of ``pets.calibration.ARMS`` other than ``keep`` (to skip them)."""
+    from .calibration import ARMS
+    return tuple(label for label, _ in ARMS if label not in keep)
+
+
 def _arm_entries(skip=()) -> str:
     from .calibration import ARMS
     rows = [", ".join([f"{k} = {_toml(v)}" for k, v in fields.items()] + [f"label = {_toml(label)}"])
@@ -339,10 +345,7 @@ def _power_studies() -> str:
     return "\n".join(out)
 
 
-EXPLORATION_POWER = f"""
-name = "exploration-power"
-description = "Exploration across MountainCar engine powers 0.0022 / 0.0015 / 0.0010: SAC, SAC + OU (positive control), eps-uniform, held eps-uniform, PETS-SAC (Adam, DBAS), PETS-SAC one chain per episode; 64x64, 30k steps, 20 seeds"
-seeds = 20
+_POWER_HEADER = """seeds = 20
 env = "MountainCarContinuous-v0"
 steps = 30000
 learning_starts = 1000
@@ -350,8 +353,27 @@ hidden = [64, 64]
 eval_every = 5000
 eval_episodes = 5
 checkpoint_every = 5000
+"""
 
+EXPLORATION_POWER = f"""
+name = "exploration-power"
+description = "Exploration across MountainCar engine powers 0.0022 / 0.0015 / 0.0010: SAC, SAC + OU (positive control), eps-uniform, held eps-uniform, PETS-SAC (Adam, DBAS), PETS-SAC one chain per episode; 64x64, 30k steps, 20 seeds"
+{_POWER_HEADER}
 {_power_studies()}"""
+
+# The study's gate: the positive control alone at the easiest level, its 20 seeds at the study's
+# settings (the same run ids as in exploration-power, so the study reuses them). If SAC + OU
+# solves fewer than 80% of seeds there, the study cannot tell arms apart at this budget.
+_POSITIVE_CONTROL = "SAC + OU (0.15, 0.3)"
+EXPLORATION_POWER_GATE = f"""
+name = "exploration-power-gate"
+description = "The exploration-power study's gate: SAC + OU (the positive control) at engine power {max(POWER_LEVELS)}, 64x64, 30k steps, 20 seeds"
+{_POWER_HEADER}
+[[study]]
+name = "power-{max(POWER_LEVELS):.4f}"
+power = {max(POWER_LEVELS)!r}
+{_arm_entries(_all_arms_but(_POSITIVE_CONTROL))}
+"""
 
 # The same arms at a size a test runs in minutes: one level, 1 seed, 1500 steps, 32x32, 2 chains.
 EXPLORATION_POWER_SMOKE = f"""
@@ -384,8 +406,7 @@ _TESTBED_ARMS = ("SAC", "SAC + OU (0.15, 0.3)", "PETS-SAC (Adam)")
 
 def _testbed_deep(name: str, description: str, seeds: int, steps: int, every: int,
                   hidden: str) -> str:
-    from .calibration import ARMS
-    skip = tuple(label for label, _ in ARMS if label not in _TESTBED_ARMS)
+    skip = _all_arms_but(*_TESTBED_ARMS)
     return f"""
 name = "{name}"
 description = "{description}"
@@ -418,7 +439,8 @@ PRESETS = {"fig1": FIG1, "fig2": FIG2, "fig3": FIG3, "fig5a": FIG5A, "fig5b": FI
            "fig5b-reduced": FIG5B_REDUCED, "fig6-reduced": FIG6_REDUCED,
            "exploration": EXPLORATION, "exploration-smoke": EXPLORATION_SMOKE,
            "exploration-power": EXPLORATION_POWER,
-           "exploration-power-smoke": EXPLORATION_POWER_SMOKE, "testbed-deep": TESTBED_DEEP,
+           "exploration-power-smoke": EXPLORATION_POWER_SMOKE,
+           "exploration-power-gate": EXPLORATION_POWER_GATE, "testbed-deep": TESTBED_DEEP,
            "testbed-deep-smoke": TESTBED_DEEP_SMOKE}
 
 
