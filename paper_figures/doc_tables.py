@@ -14,7 +14,9 @@ one figure's evaluation rows (``env=ENV`` picks one env of a CSV with several); 
 evaluation, and the best evaluation) of the same CSVs; ``diversity``
 (``pets_action_diversity.summary``) of an action-diversity CSV; ``calibration``
 (``exploration_calibration.summary``: flags of episodes per arm and engine power) of the
-exploration calibration's CSV.
+exploration calibration's CSV; ``exact-regret`` (``testbed_deep.summary``, with
+``episodes=E1,E2,...``: each curve's exact regret at those evaluation episodes) of the RL test
+bed's deep regret CSV.
 
     python -m paper_figures.doc_tables README.md docs/deep-rl.md           # check: exit 1 if stale
     python -m paper_figures.doc_tables --write README.md docs/deep-rl.md   # rewrite the blocks
@@ -60,9 +62,13 @@ def table(spec: str, root: Path) -> list[str]:
         from .exploration_calibration import summary as calibration
 
         return calibration(path)
+    if kind == "exact-regret":
+        from .testbed_deep import summary as exact_regret
+
+        return exact_regret(path, [int(e) for e in opts["episodes"].split(",")])
     if kind not in ("learning", "solved"):
-        raise ValueError(f"table kind must be learning, solved, diversity or calibration, got "
-                         f"{kind!r}")
+        raise ValueError(f"table kind must be learning, solved, diversity, calibration or "
+                         f"exact-regret, got {kind!r}")
     from .pets_learning_curves import group_curves, summary
     from .train_sweep import read_csv
 

@@ -159,6 +159,28 @@ def figure(table: list[dict], context: dict, out: Path) -> list[Path]:
     return paths
 
 
+def summary(path, episodes: list[int]) -> list[str]:
+    """Markdown rows: per evaluation episode of ``episodes``, each curve's exact regret, mean
+    [95% CI] over seeds, read from a regret CSV this module wrote (``doc_tables``'
+    ``exact-regret`` kind)."""
+    with open(path, newline="") as f:
+        table = list(csv.DictReader(f))
+    curves = list(dict.fromkeys(r["curve"] for r in table))
+    deep = sorted(c for c in curves if not c.startswith("Alg. 3"))
+    order = deep + [c for c in curves if c.startswith("Alg. 3")]
+    cell = {(r["curve"], int(r["episode"])): r for r in table}
+    rows = ["| episode | " + " | ".join(order) + " |", "|---|" + "---|" * len(order)]
+    for e in episodes:
+        missing = [c for c in order if (c, e) not in cell]
+        if missing:
+            raise ValueError(f"{path} has no episode {e} for {missing[0]!r}")
+        rows.append(f"| {e} | " + " | ".join(
+            "{:.3f} [{:.3f}, {:.3f}]".format(*(float(cell[(c, e)][k]) for k in
+                                              ("regret_mean", "regret_lo", "regret_hi")))
+            for c in order) + " |")
+    return rows
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m paper_figures.testbed_deep",
                                      description=__doc__.split("\n\n")[0])

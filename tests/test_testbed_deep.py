@@ -45,3 +45,21 @@ def test_algorithm3_runs_on_the_deep_envs_instance_and_another_instance_is_refus
                                                 reward_noise="bernoulli")
     with pytest.raises(InputError, match="is not the RL test bed's instance 0"):
         td.algorithm3_regret(Other(), 3, 1)
+
+
+def test_the_doc_table_prints_the_regret_csv_and_refuses_a_missing_episode(tmp_path):
+    import csv
+    path = tmp_path / "r.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, ["curve", "episode", "regret_mean", "regret_lo", "regret_hi",
+                               "seeds"])
+        w.writeheader()
+        for curve, base in (("SAC", 0.2), ("Alg. 3 (J = 20, beta = 2)", 0.1)):
+            for e in (10, 20):
+                w.writerow({"curve": curve, "episode": e, "regret_mean": base / e,
+                            "regret_lo": base / e / 2, "regret_hi": 2 * base / e, "seeds": 3})
+    rows = td.summary(path, [20])
+    assert rows[0] == "| episode | SAC | Alg. 3 (J = 20, beta = 2) |"
+    assert rows[2] == "| 20 | 0.010 [0.005, 0.020] | 0.005 [0.003, 0.010] |"
+    with pytest.raises(ValueError, match="no episode 30"):
+        td.summary(path, [30])
