@@ -129,6 +129,14 @@ def main(argv: list[str] | None = None) -> int:
     return run_program(lambda: build_parser(_command(argv)), argv, _input_errors)
 
 
+def refuse_extra(extra: list[str], command: str = "") -> None:
+    """The one-line refusal of arguments a command's parser did not know (``args.run``'s
+    ``extra``, for commands that take none): ``UsageError``, exit 2 under ``run_program``."""
+    if extra:
+        raise UsageError(f"{command + ': ' if command else ''}unrecognized arguments: "
+                         f"{' '.join(extra)}")
+
+
 def run_program(build: Callable[[], argparse.ArgumentParser], argv: list[str] | None,
                 input_errors: Callable[[], tuple[type, ...]] = tuple) -> int:
     """The one skeleton of every command line (``lmclsvi``, ``python -m pets``, ``python -m

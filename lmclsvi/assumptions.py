@@ -35,7 +35,7 @@ import numpy as np
 
 from .analysis import group_runs, group_settings, setting_report
 from .exponents import N_BOOTSTRAP, hierarchical_bootstrap, hierarchical_replicates, loglog_slope
-from lab.cli import run_program
+from lab.cli import refuse_extra, run_program
 from lab.validation import InputError
 
 from .results import Store
@@ -287,8 +287,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _run(args, extra) -> int:
-    if extra:
-        raise InputError(f"unrecognized arguments: {' '.join(extra)}")
+    refuse_extra(extra)
     curves: list = []
     with Store(args.store, readonly=True) as store:
         rep = report(store, args.sweep, curves)

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lab.cli import run_program
+from lab.cli import refuse_extra, run_program
 from lab.validation import InputError
 
 from .common import save
@@ -203,8 +203,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _run(args, extra) -> int:
-    if extra:
-        raise InputError(f"unrecognized arguments: {' '.join(extra)}")
+    refuse_extra(extra)
     for name in ("report", "curves"):
         if not Path(getattr(args, name)).is_file():
             raise InputError(f"--{name}: no such file {getattr(args, name)} (write it with "

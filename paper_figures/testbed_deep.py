@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lab.cli import run_program
+from lab.cli import refuse_extra, run_program
 from lab.validation import InputError
 
 from .common import save
@@ -196,8 +196,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _run(args, extra) -> int:
-    if extra:
-        raise InputError(f"unrecognized arguments: {' '.join(extra)}")
+    refuse_extra(extra)
     source, flag = (args.store, "--store") if args.store else (args.evaluations, "--evaluations")
     if not Path(source).is_file():
         raise InputError(f"{flag}: no such file {source} (train the runs with lmclsvi "

@@ -18,8 +18,8 @@ import argparse
 import sys
 
 from lab import faults
-from lab.cli import run_program
-from lab.validation import (ConfigError, HelpFormatter, Parser, UsageError, add_options,
+from lab.cli import refuse_extra, run_program
+from lab.validation import (ConfigError, HelpFormatter, Parser, add_options,
                             option_values, seed_list)
 
 __all__ = ["register", "main", "build_parser"]
@@ -85,8 +85,7 @@ def cmd_train(args, extra=()) -> int:
     from .config import make_config, run_id_of
     from .train import train
 
-    if extra:
-        raise UsageError(f"train: unrecognized arguments: {' '.join(extra)}")
+    refuse_extra(extra, "train")
     fields = option_values(args, args.pets_kinds)
     if args.no_progress:
         fields["progress"] = False
