@@ -295,6 +295,22 @@ def test_command_line_refuses_a_missing_budget_before_any_work(capsys, tmp_path)
     assert not out.exists() and list(tmp_path.iterdir()) == [sweep]        # nothing written
 
 
+def test_a_sweep_whose_largest_d_the_budget_refuses_stops_before_any_store(capsys, tmp_path):
+    # the d-headroom study's c = 5 and K = 32,000 admit d = 17 (K >= 500 m^2) but not d = 33
+    sweep = tmp_path / "d.toml"
+    sweep.write_text("episodes = 32000\n[[study]]\nmdp = [{ family = 'lower-bound', "
+                     "feature_dim = [5, 17, 33], horizon = 5, budget_episodes = 32000, "
+                     "gap_scale = 5.0 }]\nagents = [{ agent = 'eps-greedy' }]\n")
+    store = tmp_path / "s.sqlite"
+    assert main(["sweep", str(sweep), "--store", str(store), "--no-progress"]) == 2
+    _, err = capsys.readouterr()
+    assert err.count("\n") == 1
+    assert "budget_episodes must be an integer in [128000, 1000000000]" in err
+    assert "action_dim=16" in err and not store.exists()
+    sweep.write_text(sweep.read_text().replace("[5, 17, 33]", "[5, 17]"))   # the control
+    assert main(["sweep", str(sweep), "--store", str(store), "--dry-run"]) == 0
+
+
 def test_mdp_list_and_describe_show_the_parameters_with_ranges(capsys):
     assert main(["mdp", "list"]) == 0
     listing = capsys.readouterr().out.split("lower-bound\n", 1)[1]
