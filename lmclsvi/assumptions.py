@@ -206,11 +206,10 @@ def _finals(store: Store, sweep: str, label: str) -> dict[tuple[int, int], dict]
 def d_headroom_rows(store: Store, sweep: str, study: str = "d-headroom") -> tuple[list, list]:
     """Per (K, agent): the final regret and its ratio to the exact always-centre regret at each
     d, and both d-exponents; per K, Algorithm 3 over exact-posterior TS (module docstring)."""
-    labels = sorted({row[1] for row in store.summary() if row[0] == sweep
-                     and str(row[1]).startswith(study + ":")})
+    agents = {row[1]: row[3] for row in store.summary()          # label -> agent kind
+              if row[0] == sweep and str(row[1]).startswith(study + ":")}
+    labels = sorted(agents)
     data = {label: _finals(store, sweep, label) for label in labels}
-    agents = {label: store.runs(sweep, diagnostics=False, label=label)[0].agent
-              for label in labels}
     rows, relative = [], []
     for K in sorted({K for per in data.values() for K, _ in per}):
         for label in labels:

@@ -102,15 +102,12 @@ def algorithm3_regret(env, n_episodes: int, n_seeds: int) -> np.ndarray:
 
 def rows(source: str | Path, sweep: str = SWEEP) -> tuple[list[dict], dict]:
     """The CSV's rows and the context (H, K, seeds, the always-centre regret)."""
-    import synthetic_mdps as sm
-
     deep, env, H = deep_regrets(source, sweep)
     n_seeds = max(len(v) for d in deep.values() for v in d.values())
     K = max(e for d in deep.values() for e in d)
     alg3 = algorithm3_regret(env, K, n_seeds)
-    plan = sm.optimal_values(env.mdp)
-    centre = float(plan.V[0, env.mdp.initial_state] - sm.policy_values(
-        env.mdp, np.zeros((H, env.mdp.n_states, env.mdp.action_dim)))[0, env.mdp.initial_state])
+    v_star = env.optimal_return
+    centre = v_star - env.exact_return(lambda obs: np.zeros(env.act_dim))
     out = []
     episodes = sorted({e for d in deep.values() for e in d})
     for label, per in sorted(deep.items()):
@@ -125,8 +122,7 @@ def rows(source: str | Path, sweep: str = SWEEP) -> tuple[list[dict], dict]:
         mean, lo, hi = _mean_ci(window)
         out.append({"curve": "Alg. 3 (J = 20, beta = 2)", "episode": e, "regret_mean": mean,
                     "regret_lo": lo, "regret_hi": hi, "seeds": alg3.shape[0]})
-    context = {"H": H, "K": K, "seeds": n_seeds, "centre": centre,
-               "v_star": float(plan.V[0, env.mdp.initial_state])}
+    context = {"H": H, "K": K, "seeds": n_seeds, "centre": centre, "v_star": v_star}
     return out, context
 
 
