@@ -11,7 +11,9 @@ command the figure, with its heading (env, steps, network size, seeds) taken fro
 
 CSVs without a figure (``NO_FIGURE``: tables only) are skipped; action-diversity CSVs
 (``DIVERSITY``) are drawn by ``pets_action_diversity``, and the exact-regret ones
-(``EXACT_REGRET``: the RL test bed as a deep task) by ``testbed_deep``.
+(``EXACT_REGRET``: the RL test bed as a deep task) by ``testbed_deep``. A sweep file whose runs
+also left ``docs/results/STEM_episodes.csv`` (their training episodes: an exploration study)
+has a second figure, ``STEM_first_hit``, drawn from it by ``exploration_outcomes``.
 """
 from __future__ import annotations
 
@@ -32,10 +34,20 @@ WITHOUT_RUNS = {"exploration_calibration": "python -m paper_figures.exploration_
 __all__ = ["stems", "redraw", "main"]
 
 
+FIRST_HIT = "_first_hit"
+
+
 def stems() -> list[str]:
-    """Every committed figure's stem: a sweep file with a CSV, less ``NO_FIGURE``."""
-    return sorted(p.stem for p in SWEEPS.glob("*.toml")
-                  if (RESULTS / f"{p.stem}.csv").is_file() and p.stem not in NO_FIGURE)
+    """Every committed figure's stem: a sweep file with a CSV, less ``NO_FIGURE``, and
+    STEM_first_hit for one with an episodes CSV."""
+    sweeps = [p.stem for p in SWEEPS.glob("*.toml")]
+    return sorted([s for s in sweeps if (RESULTS / f"{s}.csv").is_file() and s not in NO_FIGURE]
+                  + [s + FIRST_HIT for s in sweeps if (RESULTS / f"{s}_episodes.csv").is_file()])
+
+
+def _first_hit(stem: str) -> list[Path]:
+    from .exploration_outcomes import redraw as first_hit
+    return first_hit(RESULTS / f"{stem.removesuffix(FIRST_HIT)}_episodes.csv", FIGURES)
 
 
 def _diversity(stem: str) -> list[Path]:
@@ -58,6 +70,8 @@ def redraw(stem: str) -> list[Path]:
     """Draw one committed figure; returns its paths (PNG, PDF)."""
     if stem in DIVERSITY:
         return _diversity(stem)
+    if stem.endswith(FIRST_HIT) and (RESULTS / f"{stem.removesuffix(FIRST_HIT)}_episodes.csv").is_file():
+        return _first_hit(stem)
     if stem in EXACT_REGRET:
         from . import testbed_deep
         table, context = testbed_deep.rows(RESULTS / f"{stem}.csv")

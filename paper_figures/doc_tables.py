@@ -16,7 +16,10 @@ evaluation, and the best evaluation) of the same CSVs; ``diversity``
 (``exploration_calibration.summary``: flags of episodes per arm and engine power) of the
 exploration calibration's CSV; ``exact-regret`` (``testbed_deep.summary``, with
 ``episodes=E1,E2,...``: each curve's exact regret at those evaluation episodes) of the RL test
-bed's deep regret CSV.
+bed's deep regret CSV; ``first-hit`` and ``first-hit-differences``
+(``exploration_outcomes.outcome_table`` and ``comparison_table``: per arm its seeds with a flag
+hit and its episodes before one, and each PETS-SAC arm minus its controls) of an exploration
+study's episodes CSV.
 
     python -m paper_figures.doc_tables README.md docs/deep-rl.md           # check: exit 1 if stale
     python -m paper_figures.doc_tables --write README.md docs/deep-rl.md   # rewrite the blocks
@@ -66,9 +69,14 @@ def table(spec: str, root: Path) -> list[str]:
         from .testbed_deep import summary as exact_regret
 
         return exact_regret(path, [int(e) for e in opts["episodes"].split(",")])
+    if kind in ("first-hit", "first-hit-differences"):
+        from . import exploration_outcomes as eo
+
+        groups = eo.arms(eo.read_csv(path))
+        return eo.outcome_table(groups) if kind == "first-hit" else eo.comparison_table(groups)
     if kind not in ("learning", "solved"):
-        raise ValueError(f"table kind must be learning, solved, diversity, calibration or "
-                         f"exact-regret, got {kind!r}")
+        raise ValueError(f"table kind must be learning, solved, diversity, calibration, "
+                         f"exact-regret, first-hit or first-hit-differences, got {kind!r}")
     from .pets_learning_curves import group_curves, summary
     from .train_sweep import read_csv
 

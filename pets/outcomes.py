@@ -9,6 +9,11 @@ A training episode *hits the flag* exactly when its return is positive: reaching
 * ``first_hit(returns)``: the 1-based index of the first training episode with a hit, or None.
 * ``wilson(k, n)``: the Wilson score interval of a binomial proportion (95% by default).
   At k = 0 it is [0, z²/(n + z²)], not the empty [0, 0] of the plain (Wald) interval.
+* ``episodes_before_hit(first_hits, n_episodes)``: per seed, the training episodes it ran
+  before its first hit, capped at ``n_episodes`` (a seed without a hit counts all of them).
+  Its mean is the area under the survival curve over episodes 1..n_episodes (the
+  restricted mean survival time), so a difference of two arms' means compares their whole
+  survival curves, not only their last point: it still separates arms that all hit in the end.
 * ``survival(first_hits, n_episodes)``: per episode e = 0..n_episodes, the fraction of seeds
   with no hit in episodes 1..e, with a Wilson interval at each e. Every seed runs the same
   budget, so nothing is censored before the last episode and the survival curve is the
@@ -22,7 +27,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-__all__ = ["hits", "first_hit", "wilson", "survival", "difference_ci", "Z95"]
+__all__ = ["hits", "first_hit", "episodes_before_hit", "wilson", "survival",
+           "difference_ci", "Z95"]
 
 Z95 = 1.959963984540054   # the standard normal's 97.5% quantile
 
@@ -36,6 +42,18 @@ def first_hit(returns: Sequence[float]) -> Optional[int]:
     """The 1-based index of the first training episode that hit the flag, or None."""
     h = np.flatnonzero(hits(returns))
     return int(h[0]) + 1 if h.size else None
+
+
+def episodes_before_hit(first_hits: Sequence[Optional[int]], n_episodes: int) -> np.ndarray:
+    """(seeds,) float: per seed, min(first hit - 1, n_episodes), and n_episodes without a hit.
+
+    Its mean equals ``survival(first_hits, n_episodes)[1][1:].sum()``: a seed whose first hit
+    is episode f is alive at e = 1..f - 1, min(f - 1, n_episodes) of the points 1..n_episodes.
+    """
+    if n_episodes < 1:
+        raise ValueError(f"episodes_before_hit needs n_episodes >= 1, got {n_episodes}")
+    return np.array([n_episodes if f is None else min(f - 1, n_episodes) for f in first_hits],
+                    dtype=float)
 
 
 def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:

@@ -43,19 +43,26 @@ def test_exploration_smoke_trains_every_agent_on_both_tasks_and_draws_them(tmp_p
     assert "per-seed range" in fig.stdout and "| solved |" in fig.stdout
 
 
-def test_exploration_power_smoke_trains_every_arm_and_its_outcomes_are_drawn(tmp_path):
+def test_exploration_power_smoke_trains_every_arm_and_its_outcomes_are_drawn(tmp_path, capsys):
     """Every arm of the exploration-power study trains on a weaker engine, and the outcome
     tables (first hits from the stored training episodes) and the survival figure are
-    written from the store."""
-    from paper_figures.exploration_outcomes import draw
+    written from the store, then redrawn from the episodes CSV alone, the same figure."""
+    from paper_figures.exploration_outcomes import main
 
     store = tmp_path / "s.sqlite"
     run = _lmclsvi("train-sweep", "exploration-power-smoke", "--store", str(store), "--workers",
                    "2", "--no-progress", cwd=tmp_path)
     assert run.returncode == 0, run.stderr
-    paths = draw(store, "exploration-power-smoke", tmp_path / "fig", tmp_path / "csv")
-    assert all(p.exists() for p in paths)
-    rows = list(csv.DictReader(open(tmp_path / "csv" / "exploration-power-smoke_outcomes.csv")))
-    assert len(rows) == 8 and all(r["seeds"] == "1" and r["episodes"] == "1" for r in rows)
-    episodes = list(csv.DictReader(open(tmp_path / "csv" / "exploration-power-smoke_episodes.csv")))
-    assert episodes and all((float(e["episode_return"]) > 0) == (e["hit"] == "1") for e in episodes)
+    assert main(["--store", str(store), "--sweep", "exploration-power-smoke", "--out",
+                 str(tmp_path / "fig"), "--csv-dir", str(tmp_path / "csv")]) == 0
+    tables = capsys.readouterr().out
+    assert sum(line.startswith("| power-0.0022 |") for line in tables.splitlines()) == 8 + 6
+    episodes = tmp_path / "csv" / "exploration-power-smoke_episodes.csv"
+    rows = list(csv.DictReader(open(episodes)))
+    assert rows and all((float(e["episode_return"]) > 0) == (e["hit"] == "1") for e in rows)
+    assert {r["label"] for r in rows} >= {"SAC", "PETS-SAC (Adam)"}
+    png = tmp_path / "fig" / "exploration-power-smoke_first_hit.png"
+    assert png.is_file()
+    assert main(["--csv", str(episodes), "--out", str(tmp_path / "again")]) == 0
+    # The heading differs (train-sweep against sweep file); the panels are the CSV's.
+    assert (tmp_path / "again" / "exploration-power-smoke_first_hit.png").is_file()

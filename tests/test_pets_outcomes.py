@@ -1,12 +1,16 @@
 """pets.outcomes and the exploration study's analysis (paper_figures.exploration_outcomes):
 flag hits from returns, Wilson intervals against their closed form, the survival curve, the
-bootstrap difference, and the tables from stored-like rows."""
+bootstrap difference, the episodes before a hit (the survival curve's area), and the tables
+from stored-like rows, through the committed CSV and back."""
 import math
 
 import numpy as np
 import pytest
 
-from pets.outcomes import difference_ci, first_hit, hits, survival, wilson
+from hypothesis import given, strategies as st
+
+from pets.outcomes import (difference_ci, episodes_before_hit, first_hit, hits, survival,
+                           wilson)
 
 
 def test_a_hit_is_a_positive_return_and_the_first_hit_is_one_based():
@@ -42,6 +46,19 @@ def test_survival_is_the_fraction_without_a_hit_and_refuses_short_runs():
         survival([None, 2], 4, episodes_run=[3, 9])
 
 
+def test_episodes_before_a_hit_closed_form():
+    assert list(episodes_before_hit([1, 3, None, 9], 4)) == [0.0, 2.0, 4.0, 4.0]
+    with pytest.raises(ValueError, match="n_episodes >= 1"):
+        episodes_before_hit([1], 0)
+
+
+@given(st.lists(st.one_of(st.none(), st.integers(1, 40)), min_size=1, max_size=25),
+       st.integers(1, 30))
+def test_episodes_before_a_hit_is_the_area_under_the_survival_curve(first_hits, n):
+    _, s, _, _ = survival(first_hits, n)
+    assert episodes_before_hit(first_hits, n).mean() == pytest.approx(s[1:].sum())
+
+
 def test_difference_ci_covers_the_difference_and_excludes_zero_only_when_it_should():
     d, lo, hi = difference_ci([1] * 18 + [0] * 2, [0] * 18 + [1] * 2)
     assert d == pytest.approx(0.8) and 0 < lo <= d <= hi
@@ -65,5 +82,51 @@ def test_outcome_tables_from_episode_rows():
     assert table["PETS-SAC (Adam)"]["hit_seeds"] == 1 and table["PETS-SAC (Adam)"]["episodes"] == 2
     assert table["PETS-SAC (Adam)"]["median_first_hit"] == 2
     assert table["eps-uniform 0.4"]["hit_seeds"] == 0
+    assert table["PETS-SAC (Adam)"]["before_hit"] == 1.5     # seeds: 1 and 2 (no hit) of 2
+    assert table["eps-uniform 0.4"]["before_hit"] == 2.0
     (cmp,) = comparisons(groups)
     assert cmp["arm"] == "PETS-SAC (Adam)" and cmp["difference"] == 0.5
+    assert cmp["before_hit_difference"] == -0.5
+
+
+def _episode_rows(per_arm: dict, study="power-0.0010", steps=2000):
+    from pets.sweep_results import EpisodeRow
+    return [EpisodeRow("x", study, "MountainCarContinuous-v0", label, f"{label}-{seed}", seed,
+                       steps, 999 * (i + 1), float(r))
+            for label, per_seed in per_arm.items() for seed, rets in enumerate(per_seed)
+            for i, r in enumerate(rets)]
+
+
+def test_the_episodes_csv_round_trips_and_its_tables_are_the_doc_blocks(tmp_path):
+    from paper_figures import doc_tables
+    from paper_figures.exploration_outcomes import (arms, comparison_table, outcome_table,
+                                                    read_csv, write_csv)
+
+    rows = _episode_rows({"PETS-SAC (DBAS)": [[-0.25, 93.5], [-1.0, -2.0], [94.0, 95.0]],
+                          "held eps-uniform 0.4, k 20": [[96.0, 97.0]] * 3,
+                          "SAC": [[-0.5, -0.5]] * 3})
+    path = write_csv(rows, tmp_path / "study_episodes.csv")
+    back = read_csv(path)
+    key = lambda r: (r.study, r.label, r.run_id, r.seed, r.steps, r.step, r.episode_return)  # noqa: E731
+    assert [key(r) for r in back] == [key(r) for r in rows]          # bit for bit (repr)
+    groups = arms(back)
+    lines = outcome_table(groups)
+    pets = next(line for line in lines if "PETS-SAC (DBAS)" in line)
+    assert "| 2 of 3 |" in pets and "0.67 [" in pets and "| 1.0 (of 2) |" in pets
+    (diff,) = comparison_table(groups)[2:]        # SAC is neither a PETS arm nor a control
+    assert "held eps-uniform" in diff and "-0.33 [" in diff and "+1.0 [" in diff
+    assert doc_tables.table(f"first-hit {path.name}", tmp_path) == lines
+    assert doc_tables.table(f"first-hit-differences {path.name}", tmp_path) == \
+        comparison_table(groups)
+
+
+def test_an_episodes_csv_that_is_not_one_is_refused_in_one_line(tmp_path):
+    from lab.validation import UsageError
+    from paper_figures.exploration_outcomes import read_csv
+
+    bad = tmp_path / "x.csv"
+    bad.write_text("step,mean_return\n1,2\n")
+    with pytest.raises(UsageError, match="not an episodes CSV"):
+        read_csv(bad)
+    with pytest.raises(UsageError, match="no file"):
+        read_csv(tmp_path / "missing.csv")
