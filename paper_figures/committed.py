@@ -70,7 +70,8 @@ def redraw(stem: str) -> list[Path]:
     """Draw one committed figure; returns its paths (PNG, PDF)."""
     if stem in DIVERSITY:
         return _diversity(stem)
-    if stem.endswith(FIRST_HIT) and (RESULTS / f"{stem.removesuffix(FIRST_HIT)}_episodes.csv").is_file():
+    episodes = RESULTS / f"{stem.removesuffix(FIRST_HIT)}_episodes.csv"
+    if stem.endswith(FIRST_HIT) and episodes.is_file():
         return _first_hit(stem)
     if stem in EXACT_REGRET:
         from . import testbed_deep

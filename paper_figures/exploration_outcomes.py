@@ -13,10 +13,10 @@ Per (study = engine power level, arm), from every seed's training episode return
   bootstrap interval (seeds resampled per arm, 10,000 resamples, ``pets.outcomes.
   difference_ci``).
 
-Three sources, one result: the whole of a train-sweep in a store (``--sweep``); the runs of a
-sweep file, every one finished in the store (``--sweep-file``: the committed form, its CSV and
-figure named after the file's stem); or a committed episodes CSV (``--csv``: redraws the figure
-without the store). Writes STEM_episodes.csv (every training episode: study, label, run_id,
+Three sources, one result: the finished runs of a train-sweep in a store (``--sweep``); the
+runs of a sweep file, every one finished in the store (``--sweep-file``: the committed form, its
+CSV and figure named after the file's stem); or a committed episodes CSV (``--csv``: redraws
+the figure without the store). Writes STEM_episodes.csv (every training episode: study, label, run_id,
 seed, steps, step, episode, episode_return, hit; the file from which every first-hit claim can
 be checked) into CSV_DIR and STEM_first_hit.png/.pdf into OUT, and prints both tables
 (``outcome_table``, ``comparison_table``: the ``first-hit`` and ``first-hit-differences``
@@ -24,7 +24,8 @@ blocks of ``paper_figures.doc_tables``).
 
     python -m paper_figures.exploration_outcomes --store results/exploration.sqlite \\
         --sweep-file docs/results/sweeps/exploration_power_0022.toml
-    python -m paper_figures.exploration_outcomes --csv docs/results/exploration_power_0022_episodes.csv
+    python -m paper_figures.exploration_outcomes \\
+        --csv docs/results/exploration_power_0022_episodes.csv
 """
 from __future__ import annotations
 
@@ -42,7 +43,8 @@ from pets.outcomes import difference_ci, episodes_before_hit, first_hit, surviva
 from pets.sweep_results import EpisodeRow, training_episodes
 
 __all__ = ["Arm", "arms", "outcome_rows", "comparisons", "outcome_table", "comparison_table",
-           "sweep_file_episodes", "read_csv", "write_csv", "figure", "redraw", "main", "MAX_EPISODE",
+           "sweep_file_episodes", "finished_episodes", "read_csv", "write_csv", "figure",
+           "redraw", "main", "MAX_EPISODE",
            "COLUMNS", "PETS", "CONTROLS"]
 
 MAX_EPISODE = 999   # MountainCarContinuous's time limit
@@ -176,6 +178,19 @@ def sweep_file_episodes(store, path) -> list[EpisodeRow]:
     return sorted(rows, key=lambda r: (r.study, r.label, r.seed, r.step))
 
 
+def finished_episodes(store, sweep: str) -> tuple[list[EpisodeRow], int]:
+    """The training episodes of train-sweep ``sweep``'s finished runs, and how many of its
+    started runs are left out (a run in flight has no outcome yet)."""
+    from pets.results import Store
+
+    rows = training_episodes(store, sweep)
+    with Store(store, readonly=True) as db:
+        status = db.run_status()
+    done = {r.run_id for r in rows
+            if status[r.run_id][0] == "done" and status[r.run_id][1] >= r.steps}
+    return [r for r in rows if r.run_id in done], len({r.run_id for r in rows} - done)
+
+
 def write_csv(rows: list[EpisodeRow], path: Path) -> Path:
     """Every training episode, numbered per seed from 1 (``COLUMNS``)."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -255,7 +270,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m paper_figures.exploration_outcomes",
                                      description=__doc__.splitlines()[0])
     source = parser.add_mutually_exclusive_group(required=True)
-    source.add_argument("--sweep", help="a train-sweep's name in --store: all of its runs")
+    source.add_argument("--sweep", help="a train-sweep's name in --store: its finished runs")
     source.add_argument("--sweep-file", help="a sweep file: its runs, all finished in --store "
                                              "(the CSV and figure take the file's stem)")
     source.add_argument("--csv", help="an episodes CSV: redraw its figure without a store")
@@ -276,15 +291,18 @@ def main(argv=None) -> int:
             name = Path(args.sweep_file).stem
             note = source_note(name)
         else:
-            rows, name = training_episodes(args.store, args.sweep), args.sweep
+            (rows, unfinished), name = finished_episodes(args.store, args.sweep), args.sweep
             note = f"train-sweep {args.sweep}"
+            if unfinished:
+                print(f"note: {unfinished} unfinished runs of {args.sweep} left out",
+                      file=sys.stderr)
         if not rows:
             raise UsageError(f"no training episode of {name} is stored")
         if not args.csv:
             csv_path = write_csv(rows, Path(args.csv_dir) / f"{name}_episodes.csv")
         groups = arms(rows)
         paths = figure(groups, args.out, name, note) + ([csv_path] if csv_path else [])
-    except InputError as err:
+    except (InputError, ValueError) as err:     # ValueError: a CSV of runs cut short
         print("error: " + " ".join(str(err).split()), file=sys.stderr)
         return 2
     print("\n".join(outcome_table(groups)) + "\n\n" + "\n".join(comparison_table(groups)))

@@ -130,3 +130,52 @@ def test_an_episodes_csv_that_is_not_one_is_refused_in_one_line(tmp_path):
         read_csv(bad)
     with pytest.raises(UsageError, match="no file"):
         read_csv(tmp_path / "missing.csv")
+
+
+def test_a_sweeps_outcomes_leave_out_its_runs_in_flight(tmp_path):
+    """--sweep reads a sweep while it trains: a finished run is an outcome, a started one not
+    (its episodes so far would read as a seed that never hit)."""
+    from paper_figures.exploration_outcomes import finished_episodes
+    from pets.results import Store
+
+    path = tmp_path / "s.sqlite"
+    with Store(path) as store:
+        for rid, seed, status in [("a", 0, "done"), ("b", 1, "running")]:
+            store.start_run(rid, "h", "sac", "MountainCarContinuous-v0", seed, {})
+            for i, ret in enumerate([-1.0, 95.0]):
+                store.log_metrics(rid, 999 * (i + 1), {"train/episode_return": ret})
+            store.set_progress(rid, 2000 if status == "done" else 1500, status)
+        store.add_to_sweep([("x", "p:SAC", 0, "p", "a", 2000), ("x", "p:SAC", 1, "p", "b", 2000)])
+    rows, unfinished = finished_episodes(path, "x")
+    assert unfinished == 1 and {r.run_id for r in rows} == {"a"}
+    assert [r.episode_return for r in rows] == [-1.0, 95.0] and rows[0].label == "SAC"
+
+
+def test_a_sweep_files_outcomes_need_every_run_finished(tmp_path):
+    """--sweep-file is the committed form: one run not finished is a one-line refusal naming
+    it, and once it is, the file's runs are read under the file's labels."""
+    from lab.validation import UsageError
+    from paper_figures.exploration_outcomes import sweep_file_episodes
+    from pets.results import Store
+    from pets.sweepfile import load_path
+
+    file = tmp_path / "level.toml"
+    file.write_text('name = "lvl"\nseeds = 2\nenv = "MountainCarContinuous-v0"\nsteps = 2000\n'
+                    'learning_starts = 1000\nhidden = [32, 32]\n\n[[study]]\n'
+                    'name = "power-0.0022"\npower = 0.0022\n'
+                    'agents = [{ agent = "sac", label = "SAC" }]\n')
+    specs = load_path(file).runs
+    path = tmp_path / "s.sqlite"
+    with Store(path) as store:
+        for spec in specs:
+            store.start_run(spec.run_id, "h", "sac", "MountainCarContinuous-v0", spec.seed, {})
+            store.log_metrics(spec.run_id, 999, {"train/episode_return": 90.0 + spec.seed})
+        store.set_progress(specs[0].run_id, 2000, "done")
+        store.set_progress(specs[1].run_id, 1000, "running")
+    with pytest.raises(UsageError, match=r"not finished .* \(1 of 2 runs are\)"):
+        sweep_file_episodes(path, file)
+    with Store(path) as store:
+        store.set_progress(specs[1].run_id, 2000, "done")
+    rows = sweep_file_episodes(path, file)
+    assert [(r.label, r.study, r.seed, r.episode_return) for r in rows] == \
+        [("SAC", "power-0.0022", 0, 90.0), ("SAC", "power-0.0022", 1, 91.0)]
