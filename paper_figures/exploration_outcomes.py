@@ -16,9 +16,9 @@ Per (study = engine power level, arm), from every seed's training episode return
 Three sources, one result: the finished runs of a train-sweep in a store (``--sweep``); the
 runs of a sweep file, every one finished in the store (``--sweep-file``: the committed form, its
 CSV and figure named after the file's stem); or a committed episodes CSV (``--csv``: redraws
-the figure without the store). Writes STEM_episodes.csv (every training episode: study, label, run_id,
-seed, steps, step, episode, episode_return, hit; the file from which every first-hit claim can
-be checked) into CSV_DIR and STEM_first_hit.png/.pdf into OUT, and prints both tables
+the figure without the store). Writes STEM_episodes.csv (every training episode: study, label,
+run_id, seed, steps, step, episode, episode_return, hit; the file from which every first-hit
+claim can be checked) into CSV_DIR and STEM_first_hit.png/.pdf into OUT, and prints both tables
 (``outcome_table``, ``comparison_table``: the ``first-hit`` and ``first-hit-differences``
 blocks of ``paper_figures.doc_tables``).
 
