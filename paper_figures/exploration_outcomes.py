@@ -231,7 +231,8 @@ def figure(groups: dict, out, name: str, source: str) -> list[Path]:
     from .common import save
 
     studies = sorted({s for s, _ in groups})
-    fig, axes = plt.subplots(1, len(studies), figsize=(4.6 * len(studies), 3.8), squeeze=False)
+    fig, axes = plt.subplots(1, len(studies), figsize=(max(6.4, 4.6 * len(studies)), 4.2),
+                             squeeze=False)
     for ax, study in zip(axes[0], studies):
         for (s, label), arm in sorted(groups.items()):
             if s != study:
@@ -248,7 +249,7 @@ def figure(groups: dict, out, name: str, source: str) -> list[Path]:
     axes[0][0].set_ylabel("fraction of seeds without a flag hit")
     steps = sorted({a.steps for a in groups.values()})
     seeds = sorted({len(a.seeds) for a in groups.values()})
-    fig.suptitle(f"First flag hit in training, {source}: {steps[-1]:,} steps, "
+    fig.suptitle(f"First flag hit in training, {source}\n{steps[-1]:,} steps, "
                  f"{'/'.join(map(str, seeds))} seeds per arm; bands: 95% Wilson", fontsize=9)
     fig.tight_layout()
     return save(fig, out, f"{name}_first_hit")
