@@ -45,10 +45,6 @@ def stems() -> list[str]:
                   + [s + FIRST_HIT for s in sweeps if (RESULTS / f"{s}_episodes.csv").is_file()])
 
 
-def _first_hit(stem: str) -> list[Path]:
-    from .exploration_outcomes import redraw as first_hit
-    return first_hit(RESULTS / f"{stem.removesuffix(FIRST_HIT)}_episodes.csv", FIGURES)
-
 
 def _diversity(stem: str) -> list[Path]:
     from pets.config import jsonable
@@ -72,7 +68,8 @@ def redraw(stem: str) -> list[Path]:
         return _diversity(stem)
     episodes = RESULTS / f"{stem.removesuffix(FIRST_HIT)}_episodes.csv"
     if stem.endswith(FIRST_HIT) and episodes.is_file():
-        return _first_hit(stem)
+        from .exploration_outcomes import redraw as first_hit
+        return first_hit(episodes, FIGURES)
     if stem in EXACT_REGRET:
         from . import testbed_deep
         table, context = testbed_deep.rows(RESULTS / f"{stem}.csv")

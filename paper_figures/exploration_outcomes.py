@@ -40,7 +40,7 @@ import numpy as np
 
 from lab.validation import UsageError
 from pets.outcomes import difference_ci, episodes_before_hit, first_hit, survival, wilson
-from pets.sweep_results import EpisodeRow, training_episodes
+from pets.sweep_results import EpisodeRow, curve_label, training_episodes
 
 __all__ = ["Arm", "arms", "outcome_rows", "comparisons", "outcome_table", "comparison_table",
            "sweep_file_episodes", "finished_episodes", "read_csv", "write_csv", "figure",
@@ -151,27 +151,32 @@ def comparison_table(groups: dict) -> list[str]:
     return rows
 
 
+def _finished(status: dict, run_id: str, steps: int) -> bool:
+    """Whether ``Store.run_status()`` holds run ``run_id`` done, all ``steps`` of it."""
+    state = status.get(run_id)
+    return state is not None and state[0] == "done" and state[1] >= steps
+
+
 def sweep_file_episodes(store, path) -> list[EpisodeRow]:
     """The training episodes of every run of sweep file ``path``, each of which must be
     finished in ``store`` (a one-line ``UsageError`` names the first that is not)."""
+    from pets.config import run_id_of
     from pets.results import Store, episode_returns_until
     from pets.sweepfile import load_path
 
     sweep = load_path(path)
+    runs = [(spec, cfg, run_id_of(cfg)) for spec in sweep.runs for cfg in [spec.config()]]
     with Store(store, readonly=True) as db:
         status = db.run_status()
         rows = []
-        for spec in sweep.runs:
-            rid = spec.run_id
-            cfg = spec.config()
-            state = status.get(rid)
-            if state is None or state[0] != "done" or state[1] < cfg.steps:
-                done = sum(1 for s in sweep.runs if status.get(s.run_id, ("",))[0] == "done")
+        for spec, cfg, rid in runs:
+            if not _finished(status, rid, cfg.steps):
+                done = sum(_finished(status, r, c.steps) for _, c, r in runs)
                 raise UsageError(f"--sweep-file: run {rid} ({spec.label}, seed {spec.seed}) is "
-                                 f"not finished in {store} ({done} of {len(sweep.runs)} runs "
+                                 f"not finished in {store} ({done} of {len(runs)} runs "
                                  f"are): train it with lmclsvi train-sweep {path} --store "
                                  f"{store}")
-            label = spec.label.split(":", 1)[1] if ":" in spec.label else spec.label
+            label = curve_label(spec.label, spec.study, cfg.env)
             rows += [EpisodeRow(sweep.name, spec.study, cfg.env, label, rid, spec.seed,
                                 cfg.steps, step, ret)
                      for step, ret in episode_returns_until(db.db, rid, cfg.steps)]
@@ -186,8 +191,7 @@ def finished_episodes(store, sweep: str) -> tuple[list[EpisodeRow], int]:
     rows = training_episodes(store, sweep)
     with Store(store, readonly=True) as db:
         status = db.run_status()
-    done = {r.run_id for r in rows
-            if status[r.run_id][0] == "done" and status[r.run_id][1] >= r.steps}
+    done = {r.run_id for r in rows if _finished(status, r.run_id, r.steps)}
     return [r for r in rows if r.run_id in done], len({r.run_id for r in rows} - done)
 
 
@@ -261,9 +265,14 @@ def source_note(name: str) -> str:
     return f"sweep file {name}.toml"
 
 
+def _name_of(csv_path) -> str:
+    """STEM of an episodes CSV STEM_episodes.csv (the figure's and the sweep file's stem)."""
+    return Path(csv_path).stem.removesuffix("_episodes")
+
+
 def redraw(csv_path, out) -> list[Path]:
     """The first-hit figure of a committed episodes CSV STEM_episodes.csv: OUT/STEM_first_hit."""
-    name = Path(csv_path).stem.removesuffix("_episodes")
+    name = _name_of(csv_path)
     return figure(arms(read_csv(csv_path)), out, name, source_note(name))
 
 
@@ -284,8 +293,7 @@ def main(argv=None) -> int:
     from lab.validation import InputError
     try:
         if args.csv:
-            rows, csv_path = read_csv(args.csv), None
-            name = Path(args.csv).stem.removesuffix("_episodes")
+            rows, csv_path, name = read_csv(args.csv), None, _name_of(args.csv)
             note = source_note(name)
         elif args.sweep_file:
             rows = sweep_file_episodes(args.store, args.sweep_file)
